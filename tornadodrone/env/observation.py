@@ -1,0 +1,57 @@
+"""The agent's observation (paper eq. 3), built from a World in batch.
+
+| index | name | clip range (``ObservationConfig``) | units |
+|---|---|---|---|
+| 0-2 | roll, pitch, yaw | angle_rad | rad |
+| 3-5 | linear velocity vx, vy, vz (world) | velocity_xy_mps, velocity_z_mps | m/s |
+| 6-8 | angular velocity (body) | angular_velocity_rad_s | rad/s |
+| 9-11 | pad top centre minus drone position | rel_position_xy_m, rel_position_z_m | m |
+| 12-14 | pad velocity minus drone velocity | rel_velocity_xy_mps, rel_velocity_z_mps | m/s |
+
+Each component is clipped to +-range and divided by it, so the observation lies in [-1, 1].
+Realism: positions carry Gaussian mocap noise; a latency ``L`` is applied to first order
+(every quantity is read as it was ``L`` seconds ago: ``x - L * dx/dt``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tornadodrone.env import rng
+from tornadodrone.env.world import World, quat_to_rpy
+from tornadodrone.profiles import ObservationConfig, RealismConfig
+
+OBS_DIM = 15
+_NOISE_STREAM = 200
+
+
+def observation_scale(cfg: ObservationConfig) -> np.ndarray:
+    """Clip range of every component: (15,)."""
+    a, vxy, vz, w = cfg.angle_rad, cfg.velocity_xy_mps, cfg.velocity_z_mps, cfg.angular_velocity_rad_s
+    pxy, pz, rxy, rz = cfg.rel_position_xy_m, cfg.rel_position_z_m, cfg.rel_velocity_xy_mps, cfg.rel_velocity_z_mps
+    return np.array([a, a, a, vxy, vxy, vz, w, w, w, pxy, pxy, pz, rxy, rxy, rz])
+
+
+def measured_positions(world: World, realism: RealismConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Drone and pad positions as mocap reports them (noise, latency): two (n, 3) arrays [m]."""
+    lat = realism.latency_s
+    drone = world.pos - lat * world.vel
+    pad = world.pad.pos - lat * world.pad.vel
+    if realism.mocap_noise_m > 0:
+        sigma = realism.mocap_noise_m
+        for axis in range(3):
+            drone[:, axis] += sigma * rng.normal(world.episode_seed, world.step_k, _NOISE_STREAM + axis)
+            pad[:, axis] += sigma * rng.normal(world.episode_seed, world.step_k, _NOISE_STREAM + 3 + axis)
+    return drone, pad
+
+
+def observe(world: World, cfg: ObservationConfig, realism: RealismConfig) -> np.ndarray:
+    """Normalised observations of every drone: (n, 15) float32 in [-1, 1]."""
+    lat = realism.latency_s
+    drone_pos, pad_pos = measured_positions(world, realism)
+    rpy = quat_to_rpy(world.quat) - lat * world.omega
+    raw = np.concatenate(
+        [rpy, world.vel, world.omega, pad_pos - drone_pos, world.pad.vel - world.vel], axis=1
+    )
+    scale = observation_scale(cfg)
+    return np.clip(raw / scale, -1.0, 1.0).astype(np.float32)

@@ -1,0 +1,208 @@
+"""The batched landing world: N Crazyflies, N pads, wind, contact and landing events.
+
+A :class:`World` holds plain numpy arrays with a leading drone axis and advances them with
+the compiled kernel in :mod:`tornadodrone.env.physics`. One drone is ``n = 1``. The gymnasium
+env, the SB3 VecEnv, the evaluator and the flight emulator are all views over a World.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+from tornadodrone.env import crazyflie as cf
+from tornadodrone.env import pad as padlib
+from tornadodrone.env import physics, rng, wind
+from tornadodrone.profiles import EnvConfig
+
+
+class Status(IntEnum):
+    """Landing status of a drone within its episode."""
+
+    FLYING = physics.FLYING
+    LANDED = physics.LANDED  # touched down, waiting out the dwell time
+    SUCCESS = physics.SUCCESS
+    CRASHED = physics.CRASHED
+
+
+class Crash(IntEnum):
+    """Why a drone crashed."""
+
+    NONE = physics.CRASH_NONE
+    TILT = physics.CRASH_TILT
+    FLOOR = physics.CRASH_FLOOR
+    PAD_SIDE = physics.CRASH_PAD_SIDE
+    ARENA = physics.CRASH_ARENA
+    HARD_LANDING = physics.CRASH_HARD_LANDING
+    SLID_OFF = physics.CRASH_SLID_OFF
+
+
+def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw [rad] (ZYX Euler) of scalar-last quaternions: (n, 4) -> (n, 3)."""
+    x, y, z, w = quat.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=1)
+
+
+class World:
+    """N drones landing on N moving pads, stepped together.
+
+    Args:
+        cfg: the world and task (``profile.env``).
+        n: number of drones (and pads).
+        seed: seeds the draw of episode seeds when :meth:`reset` is not given them.
+
+    State arrays (all float64 unless noted):
+        pos (n, 3) [m, world]; quat (n, 4) [qx, qy, qz, qw; body -> world];
+        vel (n, 3) [m/s, world]; omega (n, 3) [rad/s, body]; rpm (n, 4) last rotor speeds;
+        t_s (n,) episode time; status (n,) int8 :class:`Status`; crash_code (n,) int8
+        :class:`Crash`; touchdown records td_* (offset [m], relative velocity [m/s],
+        tilt [rad], time [s], position in the pad frame [m]); wind_force (n, 3) [N, world]
+        acting during the last physics step; pad: :class:`~tornadodrone.env.pad.PadState`.
+    """
+
+    def __init__(self, cfg: EnvConfig, n: int = 1, seed: int = 0) -> None:
+        self.cfg = cfg
+        self.n = n
+        self.dt_s = 1.0 / cfg.physics_hz
+        self.substeps = cfg.substeps
+        self._seed_rng = np.random.default_rng(seed)
+        land, imp = cfg.landing, cfg.wind.impeller
+        self.params = physics.kernel_params(
+            self.dt_s,
+            pad_half_m=cfg.pad.size_m / 2,
+            pad_height_m=cfg.pad.size_m,
+            friction_mu=cfg.pad.friction_mu,
+            arena_m=cfg.arena_m,
+            crash_tilt_rad=np.radians(land.crash_tilt_deg),
+            land_max_speed_mps=land.max_speed_mps,
+            land_max_tilt_rad=np.radians(land.max_tilt_deg),
+            land_dwell_s=land.dwell_s,
+            jet_force_ref_n=imp.force_ref_n,
+            jet_rpm_ref=imp.rpm_ref,
+            jet_nozzle_radius_m=imp.nozzle_radius_m,
+            jet_spread=imp.spread,
+        )
+        z = lambda *shape: np.zeros(shape)  # noqa: E731
+        self.pos, self.vel, self.omega = z(n, 3), z(n, 3), z(n, 3)
+        self.quat = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+        self.int_pos, self.int_rot, self.rpm = z(n, 3), z(n, 3), z(n, 4)
+        self.target = z(n, 3)
+        self.target_yaw = z(n)
+        self.mass = np.full(n, cf.MASS_KG)
+        self.kf = np.full(n, cf.KF_N_PER_RPM2)
+        self.km = np.full(n, cf.KM_NM_PER_RPM2)
+        self.ext_force = z(n, 3)
+        self.jet_origin, self.jet_dir = z(n, 3), z(n, 3)
+        self.jet_rpm = z(n)
+        self.status = np.zeros(n, dtype=np.int8)
+        self.crash_code = np.zeros(n, dtype=np.int8)
+        self.motors_on = np.ones(n, dtype=np.bool_)
+        self.dwell_s, self.t_s = z(n), z(n)
+        self.td_pos, self.td_rel_vel = z(n, 3), z(n, 3)
+        self.td_tilt, self.td_offset, self.td_time = z(n), z(n), z(n)
+        self.wind_force = z(n, 3)
+        self.pad = padlib.PadState(n)
+        self.episode_seed = np.zeros(n, dtype=np.uint64)
+        self.step_k = np.zeros(n, dtype=np.int64)  # policy steps taken this episode
+        self.windy = np.zeros(n, dtype=bool)
+        self._rpm_cmd = z(n, 4)
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, mask: np.ndarray | None = None, seeds: np.ndarray | None = None) -> None:
+        """Start new episodes for the drones in ``mask`` (all if None).
+
+        Args:
+            mask: (n,) bool, drones to reset.
+            seeds: (k,) episode seeds for the k masked drones; drawn from the world seed if None.
+                An episode is a pure function of its seed.
+        """
+        idx = np.arange(self.n) if mask is None else np.flatnonzero(mask)
+        if len(idx) == 0:
+            return
+        if seeds is None:
+            seeds = self._seed_rng.integers(0, 2**63, size=len(idx), dtype=np.uint64)
+        seeds = np.asarray(seeds, dtype=np.uint64)
+        cfg = self.cfg
+        self.episode_seed[idx] = seeds
+        padlib.reset_pad(self.pad, idx, seeds, cfg.pad)
+        u = lambda stream, lo=0.0, hi=1.0: rng.uniform(seeds, 0, stream, lo, hi)  # noqa: E731
+        r = np.sqrt(u(100, cfg.start.radius_m[0] ** 2, cfg.start.radius_m[1] ** 2))
+        phi = u(101, 0.0, 2 * np.pi)
+        h = u(102, *cfg.start.height_above_pad_m)
+        start = self.pad.pos[idx] + np.stack([r * np.cos(phi), r * np.sin(phi), h], axis=1)
+        self.pos[idx] = start
+        self.target[idx] = start
+        self.vel[idx] = 0.0
+        self.omega[idx] = 0.0
+        self.quat[idx] = [0.0, 0.0, 0.0, 1.0]
+        self.int_pos[idx] = 0.0
+        self.int_rot[idx] = 0.0
+        self.rpm[idx] = cf.HOVER_RPM
+        real = cfg.realism
+        self.mass[idx] = cf.MASS_KG * u(103, 1 - real.mass_rand, 1 + real.mass_rand)
+        motor = u(104, 1 - real.motor_rand, 1 + real.motor_rand)
+        self.kf[idx] = cf.KF_N_PER_RPM2 * motor
+        self.km[idx] = cf.KM_NM_PER_RPM2 * motor
+        self.status[idx] = Status.FLYING
+        self.crash_code[idx] = Crash.NONE
+        self.motors_on[idx] = True
+        for arr in (self.dwell_s, self.t_s, self.td_tilt, self.td_offset, self.td_time):
+            arr[idx] = 0.0
+        self.td_pos[idx] = 0.0
+        self.td_rel_vel[idx] = 0.0
+        self.wind_force[idx] = 0.0
+        self.ext_force[idx] = 0.0
+        self.step_k[idx] = 0
+        self.windy[idx] = wind.draw_windy(seeds, cfg.wind.training)
+        origin, direction = wind.impeller_geometry(cfg.wind.impeller)
+        self.jet_origin[idx] = origin
+        self.jet_dir[idx] = direction
+        self.jet_rpm[idx] = cfg.wind.impeller.rpm
+
+    # ------------------------------------------------------------------ stepping
+    def _kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        return (
+            self.target, self.target_yaw, self._rpm_cmd, self.pos, self.quat, self.vel,
+            self.omega, self.int_pos, self.int_rot, self.rpm, self.mass, self.kf, self.km,
+            self.pad.pos, self.pad.vel, self.pad.rot, self.ext_force, self.jet_origin,
+            self.jet_dir, self.jet_rpm, self.status, self.crash_code, self.motors_on,
+            self.dwell_s, self.t_s, self.td_pos, self.td_rel_vel, self.td_tilt, self.td_offset,
+            self.td_time, self.wind_force,
+        )  # fmt: skip
+
+    def _begin_policy_step(self) -> None:
+        padlib.update_pad(self.pad, self.t_s, 1.0 / self.cfg.policy_hz, self.episode_seed, self.cfg.pad)
+        self.ext_force[:] = wind.training_force(self.episode_seed, self.step_k, self.windy, self.cfg.wind.training)
+
+    def step(self, target_pos: np.ndarray) -> None:
+        """One policy step: the onboard PID flies every drone towards ``target_pos`` (n, 3) [m, world]."""
+        self._begin_policy_step()
+        self.target[:] = target_pos
+        physics.step_drones(self.substeps, True, *self._kernel_arrays(), params=self.params)
+        self.step_k += 1
+
+    def step_rpm(self, rpm: np.ndarray, n_substeps: int = 1) -> None:
+        """Open loop: hold rotor speeds ``rpm`` (n, 4) for ``n_substeps`` physics steps (pads still)."""
+        self._rpm_cmd[:] = rpm
+        physics.step_drones(n_substeps, False, *self._kernel_arrays(), params=self.params)
+
+    # ------------------------------------------------------------------ views
+    @property
+    def rpy(self) -> np.ndarray:
+        """Roll, pitch, yaw [rad]: (n, 3)."""
+        return quat_to_rpy(self.quat)
+
+    @property
+    def done(self) -> np.ndarray:
+        """(n,) bool: the landing outcome is final (success or crash)."""
+        return self.status >= Status.SUCCESS
+
+    @property
+    def tilt_rad(self) -> np.ndarray:
+        """Angle between body z and world z [rad]: (n,)."""
+        x, y = self.quat[:, 0], self.quat[:, 1]
+        return np.arccos(np.clip(1 - 2 * (x * x + y * y), -1.0, 1.0))
