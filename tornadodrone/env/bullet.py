@@ -32,7 +32,8 @@ class BulletWorld(World):
         c = self.client
         pb.setGravity(0, 0, -cf.GRAVITY_MPS2, physicsClientId=c)
         pb.setTimeStep(self.dt_s, physicsClientId=c)
-        self.plane = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c), physicsClientId=c)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.plane = pb.createMultiBody(0, plane, physicsClientId=c)
         half = cfg.pad.size_m / 2
         box = pb.createCollisionShape(
             pb.GEOM_BOX, halfExtents=[half, half, half], collisionFramePosition=[0, 0, -half], physicsClientId=c
@@ -42,7 +43,9 @@ class BulletWorld(World):
             rgbaColor=[0.8, 0.2, 0.2, 1], physicsClientId=c,
         )  # fmt: skip
         self.pads = [pb.createMultiBody(0, box, vis, physicsClientId=c) for _ in range(n)]
-        self.drones = [pb.loadURDF(_URDF, [0, 0, 1], flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c) for _ in range(n)]
+        # Inertia from the URDF, not from the collision cylinder (PyBullet's default).
+        flags = pb.URDF_USE_INERTIA_FROM_FILE
+        self.drones = [pb.loadURDF(_URDF, [0, 0, 1], flags=flags, physicsClientId=c) for _ in range(n)]
         for body in self.drones + self.pads:
             pb.changeDynamics(body, -1, linearDamping=0, angularDamping=0, lateralFriction=cfg.pad.friction_mu,
                               restitution=0.0, physicsClientId=c)  # fmt: skip

@@ -136,12 +136,13 @@ def update_pad(pad: PadState, t_s: np.ndarray, dt_s: float, seeds: np.ndarray, c
     vel = np.zeros_like(pad.vel)
     vel[:, 0] = np.where(moving, pad.speed * np.cos(pad.heading), 0.0)
     vel[:, 1] = np.where(moving, pad.speed * np.sin(pad.heading), 0.0)
-    cplx = m == COMPLEX
-    if cplx.any():
+    c = np.flatnonzero(m == COMPLEX)
+    if len(c):
         # Velocity at the middle of the step, so position integrates the sinusoid without drift.
-        tm = (t_s + 0.5 * dt_s)[:, None, None]
-        v = (pad.sine_v * np.cos(pad.sine_w * tm + pad.sine_phase)).sum(axis=2)
-        vel[cplx] = v[cplx]
-        ang = pad.tilt_amp * np.sin(pad.tilt_w * (t_s + dt_s)[:, None])
-        pad.rot[cplx] = _rotation_rp(ang[cplx, 0], ang[cplx, 1])
+        tm = (t_s[c] + 0.5 * dt_s)[:, None, None]
+        vel[c] = (pad.sine_v[c] * np.cos(pad.sine_w[c] * tm + pad.sine_phase[c])).sum(axis=2)
+        tilted = c[pad.tilt_amp[c].any(axis=1)]
+        if len(tilted):
+            ang = pad.tilt_amp[tilted] * np.sin(pad.tilt_w[tilted] * (t_s[tilted] + dt_s)[:, None])
+            pad.rot[tilted] = _rotation_rp(ang[:, 0], ang[:, 1])
     np.clip(vel, -cfg.max_axis_speed_mps, cfg.max_axis_speed_mps, out=pad.vel)

@@ -25,6 +25,9 @@ FLYING, LANDED, SUCCESS, CRASHED = 0, 1, 2, 3
 CRASH_NONE, CRASH_TILT, CRASH_FLOOR, CRASH_PAD_SIDE, CRASH_ARENA, CRASH_HARD_LANDING, CRASH_SLID_OFF = range(7)
 
 
+_DSL_GAINS = cf.PidGains()
+
+
 class KernelParams(NamedTuple):
     """Constants of one world, flattened to floats so numba passes them by value."""
 
@@ -97,7 +100,7 @@ def kernel_params(
     jet_rpm_ref: float,
     jet_nozzle_radius_m: float,
     jet_spread: float,
-    gains: cf.PidGains = cf.PidGains(),
+    gains: cf.PidGains = _DSL_GAINS,
 ) -> KernelParams:
     """Build the kernel constants from cf2x facts and the task geometry."""
     return KernelParams(
@@ -312,8 +315,10 @@ def _advance(
                 ddx = pad_rot[i, 0, 0] * jd0 + pad_rot[i, 0, 1] * jd1 + pad_rot[i, 0, 2] * jd2
                 ddy = pad_rot[i, 1, 0] * jd0 + pad_rot[i, 1, 1] * jd1 + pad_rot[i, 1, 2] * jd2
                 ddz = pad_rot[i, 2, 0] * jd0 + pad_rot[i, 2, 1] * jd1 + pad_rot[i, 2, 2] * jd2
-                jx, jy, jz = jet_force(px, py, pz, ox, oy, oz, ddx, ddy, ddz, jet_rpm[i],
-                                       P.jet_force_ref_n, P.jet_rpm_ref, P.jet_nozzle_radius_m, P.jet_spread)  # fmt: skip
+                jx, jy, jz = jet_force(
+                    px, py, pz, ox, oy, oz, ddx, ddy, ddz, jet_rpm[i],
+                    P.jet_force_ref_n, P.jet_rpm_ref, P.jet_nozzle_radius_m, P.jet_spread,
+                )  # fmt: skip
                 wfx += jx
                 wfy += jy
                 wfz += jz
@@ -366,8 +371,9 @@ def _advance(
             u = pad_rot[i, 0, 0] * dx + pad_rot[i, 1, 0] * dy + pad_rot[i, 2, 0] * dz
             v = pad_rot[i, 0, 1] * dx + pad_rot[i, 1, 1] * dy + pad_rot[i, 2, 1] * dz
             w = nx * dx + ny * dy + nz * dz
+            # How far the body's lowest point lies below its centre, along the pad normal.
             cos_pad = min(1.0, abs(R[2] * nx + R[5] * ny + R[8] * nz))
-            below = hh * cos_pad + rad * math.sqrt(max(0.0, 1.0 - cos_pad * cos_pad))  # body bottom below its centre, pad-normal
+            below = hh * cos_pad + rad * math.sqrt(max(0.0, 1.0 - cos_pad * cos_pad))
             st = status[i]
             on_top = False
             if abs(u) <= half and abs(v) <= half and w < below and w > -P.pad_height_m:

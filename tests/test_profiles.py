@@ -1,0 +1,50 @@
+"""Profiles: the shipped default is the code's default; bad profiles fail with one line, exit 2."""
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from tornadodrone.cli import app
+from tornadodrone.profiles import EnvConfig, ProfileError, load_profile
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_default_profile_documents_the_defaults():
+    assert load_profile(ROOT / "profiles" / "default.yaml").env == EnvConfig()
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("env:\n  pad:\n    speed_mps: fast\n", "env.pad.speed_mps"),
+        ("env:\n  padd: {}\n", "env.padd"),
+        ("env:\n  policy_hz: 7\n", "policy_hz"),
+        ("env:\n  pad:\n    segment_s: [4, 1]\n", "segment_s"),
+        ("env: [1, 2\n", "not valid YAML at line"),
+    ],
+)
+def test_bad_profile_names_file_and_field(tmp_path, text, field):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ProfileError) as exc:
+        load_profile(path)
+    msg = str(exc.value)
+    assert str(path) in msg and field in msg and "\n" not in msg
+
+
+def test_cli_check_exits_2_with_one_line(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("env:\n  wind:\n    impeller:\n      rpm: -5\n")
+    result = CliRunner().invoke(app, ["check", str(path)])
+    assert result.exit_code == 2
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "env.wind.impeller.rpm" in lines[0] and "Traceback" not in result.output
+
+
+def test_cli_check_writes_resolved_profile(tmp_path):
+    out = tmp_path / "resolved.yaml"
+    result = CliRunner().invoke(app, ["check", str(ROOT / "profiles" / "default.yaml"), "--resolved", str(out)])
+    assert result.exit_code == 0, result.output
+    assert load_profile(out).env == EnvConfig()
