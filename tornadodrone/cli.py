@@ -1,10 +1,12 @@
 """The ``tornado`` command line: thin wrappers that parse, call the library, print.
 
-Exit codes: 0 success; 2 bad input (a profile with a wrong field, an unreadable file).
+Exit codes: 0 success; 2 bad input (a profile with a wrong field, an unreadable file, a
+missing or corrupt policy file, an unknown scenario).
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -12,7 +14,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from tornadodrone.profiles import ProfileError, dump_profile, load_profile
+from tornadodrone.profiles import Profile, ProfileError, dump_profile, load_profile, resolve_scenarios
 
 app = typer.Typer(
     help="TornadoDrone: land a Crazyflie on a moving, windy platform.",
@@ -62,6 +64,91 @@ def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke r
     for r in results:
         table.add_row(r.name, str(r.n), f"{r.rate:,.0f}", r.unit)
     console.print(table)
+
+
+ScenarioOpt = Annotated[
+    str, typer.Option(help="Scenario id (spl, lmpl, cmpl, ctl, spl-wd-4500, ...), 'all', or a .yaml path.")
+]
+EpisodesOpt = Annotated[int | None, typer.Option(help="Episodes per scenario (default: the profile's).")]
+SeedOpt = Annotated[int | None, typer.Option(help="Evaluation seed (default: the profile's).")]
+OutOpt = Annotated[Path | None, typer.Option(help="Run folder (default: runs/<command>-<time>).")]
+
+
+def _load_scenarios(scenario: str) -> list[Profile]:
+    try:
+        return [load_profile(p) for p in resolve_scenarios(scenario)]
+    except ProfileError as exc:
+        _fail(str(exc))
+        raise  # unreachable
+
+
+def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path | None, episodes, seed, extra=None):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from tornadodrone.evaluation.suite import run_suite
+
+    out = out or Path("runs") / f"{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
+    with Progress(TextColumn("{task.description:14s}"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
+                  TimeElapsedColumn(), console=console, transient=True) as bar:  # fmt: skip
+        tasks = {p.name: bar.add_task(p.name, total=p.env.max_policy_steps) for p in profiles}
+
+        def on_step(name: str, t: int, total: int) -> None:
+            bar.update(tasks[name], completed=t)
+
+        results = run_suite(profiles, controller_for, kind, out, episodes, seed, on_step, extra)
+    table = Table(title=f"{kind}: {results[0].summary['controller']}  ->  {out}")
+    for col in ("scenario", "episodes", "success", "95% CI", "precision cm (mean ± std)", "crashes", "wall s"):
+        left = col in ("scenario", "crashes")
+        table.add_column(col, justify="left" if left else "right", no_wrap=col == "scenario")
+    for r in results:
+        s = r.summary
+        lo, hi = s["success_ci95"]
+        p = s["precision_cm"]
+        crashes = ", ".join(f"{k} {v}" for k, v in s["crashes"].items()) or "-"
+        rate, ci = f"{100 * s['success_rate']:.1f} %", f"{100 * lo:.0f}-{100 * hi:.0f} %"
+        prec = f"{p['mean']:.2f} ± {p['std']:.2f}"
+        table.add_row(r.name, str(s["episodes"]), rate, ci, prec, crashes, f"{r.wall_s:.1f}")
+    console.print(table)
+    console.print(f"run folder: {out}")
+
+
+@app.command()
+def baseline(
+    scenario: ScenarioOpt = "all", episodes: EpisodesOpt = None, seed: SeedOpt = None, out: OutOpt = None
+) -> None:
+    """Run the paper's EKF + PID baseline through scenarios; write a run folder and print the table."""
+    from tornadodrone.ekf import EkfPidBaseline
+
+    profiles = _load_scenarios(scenario)
+    _run_and_print(
+        "baseline", profiles, lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), out, episodes, seed
+    )
+
+
+@app.command(name="eval")
+def evaluate(
+    policy: Annotated[Path, typer.Option(help="Actor file (.safetensors) written by `tornado train`.")],
+    scenario: ScenarioOpt = "all",
+    episodes: EpisodesOpt = None,
+    seed: SeedOpt = None,
+    out: OutOpt = None,
+) -> None:
+    """Evaluate a trained policy through scenarios; write a run folder and print the table."""
+    from tornadodrone.evaluation.runner import PolicyController
+    from tornadodrone.policy import MlpActor, PolicyError
+
+    try:
+        actor = MlpActor.load(policy)
+    except PolicyError as exc:
+        _fail(str(exc))
+    profiles = _load_scenarios(scenario)
+    for prof in profiles:
+        if prof.env.policy_hz != actor.policy_hz:
+            _fail(f"{policy}: trained at {actor.policy_hz} Hz, scenario {prof.name} runs at {prof.env.policy_hz} Hz")
+    _run_and_print(
+        "eval", profiles, lambda prof: (lambda n, dt: PolicyController(actor, actor.action_scale_m)),
+        out, episodes, seed, {"policy": str(policy)},
+    )  # fmt: skip
 
 
 if __name__ == "__main__":

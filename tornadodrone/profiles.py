@@ -177,6 +177,27 @@ class EnvConfig(_Strict):
         return int(round(self.episode_s * self.policy_hz))
 
 
+class BaselineConfig(_Strict):
+    """The EKF + PID baseline: a constant-velocity Kalman filter on the pad, the PID flies over it."""
+
+    accel_noise_mps2: float = Field(1.0, gt=0, description="KF process noise: white acceleration sigma of the pad")
+    meas_noise_m: float = Field(0.002, gt=0, description="KF measurement sigma of mocap positions")
+    lookahead_s: float = Field(0.4, ge=0, description="aim where the filter predicts the pad will be")
+    max_step_m: float = Field(0.3, gt=0, description="target at most this far from the drone (keeps tilt sane)")
+    approach_height_m: float = Field(0.35, gt=0, description="height above the pad top while closing in")
+    descend_radius_m: float = Field(0.2, gt=0, description="descend only within this horizontal error")
+    descend_step_m: float = Field(0.25, gt=0, description="target this far below the drone while descending")
+    final_height_m: float = Field(0.08, gt=0, description="below this height above the pad, push down to land")
+
+
+class EvaluationConfig(_Strict):
+    """How a scenario is evaluated."""
+
+    episodes: int = Field(100, gt=0)
+    seed: int = 1
+    trace_every: int = Field(1, gt=0, description="keep every k-th policy step in traces.npz")
+
+
 class Profile(_Strict):
     """A whole profile file. Sections other than ``env`` are read by their commands."""
 
@@ -185,6 +206,8 @@ class Profile(_Strict):
     name: str = "unnamed"
     seed: int = 0
     env: EnvConfig = EnvConfig()
+    evaluation: EvaluationConfig = EvaluationConfig()
+    baseline: BaselineConfig = BaselineConfig()
 
 
 def _field_path(loc: tuple[Any, ...]) -> str:
@@ -203,6 +226,25 @@ def parse_profile(data: Any, source: str = "<profile>") -> Profile:
         err = exc.errors()[0]
         msg = err["msg"].removeprefix("Value error, ")
         raise ProfileError(f"{source}: {_field_path(err['loc'])}: {msg}") from None
+
+
+SCENARIOS = ("spl", "lmpl", "cmpl", "ctl", "spl-wd-4500", "spl-wd-8500", "lmpl-wd-4500", "lmpl-wd-8500")
+PROFILE_DIRS = (Path.cwd() / "profiles", Path(__file__).resolve().parents[1] / "profiles")
+
+
+def resolve_scenarios(name: str) -> list[Path]:
+    """Scenario profile files for ``name``: a path, a scenario id (``lmpl``), or ``all``."""
+    names = SCENARIOS if name == "all" else (name,)
+    paths = []
+    for item in names:
+        if Path(item).suffix in (".yaml", ".yml") and Path(item).is_file():
+            paths.append(Path(item))
+            continue
+        found = [d / "scenarios" / f"{item}.yaml" for d in PROFILE_DIRS if (d / "scenarios" / f"{item}.yaml").is_file()]
+        if not found:
+            raise ProfileError(f"{item}: no such scenario (known: {', '.join(SCENARIOS)}, all, or a .yaml path)")
+        paths.append(found[0])
+    return paths
 
 
 def load_profile(path: str | Path) -> Profile:

@@ -29,7 +29,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from tornadodrone.env.observation import OBS_DIM, observe
+from tornadodrone.env.observation import OBS_DIM, measure
 from tornadodrone.env.reward import landing_reward, pad_distance
 from tornadodrone.env.world import Crash, Status, World
 from tornadodrone.profiles import EnvConfig
@@ -61,7 +61,8 @@ class TornadoLandingEnv(gym.Env):
         self._prev_d = np.zeros(1)
 
     def _obs(self) -> np.ndarray:
-        return observe(self.world, self.cfg.observation, self.cfg.realism)[0]
+        self._meas = measure(self.world, self.cfg.observation, self.cfg.realism)
+        return self._meas.obs[0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -73,7 +74,7 @@ class TornadoLandingEnv(gym.Env):
     def step(self, action):
         w = self.world
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(1, 3), -1.0, 1.0)
-        w.step(w.pos + self.cfg.action_scale_m * a)
+        w.step(self._meas.drone_pos + self.cfg.action_scale_m * a)  # from the measured position, as in flight
         reward = float(landing_reward(w, self._prev_d, self.cfg.reward)[0])
         self._prev_d = pad_distance(w)
         terminated = bool(w.done[0])

@@ -15,6 +15,8 @@ Realism: positions carry Gaussian mocap noise; a latency ``L`` is applied to fir
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from tornadodrone.env import rng
@@ -32,8 +34,18 @@ def observation_scale(cfg: ObservationConfig) -> np.ndarray:
     return np.array([a, a, a, vxy, vxy, vz, w, w, w, pxy, pxy, pz, rxy, rxy, rz])
 
 
-def measured_positions(world: World, realism: RealismConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Drone and pad positions as mocap reports them (noise, latency): two (n, 3) arrays [m]."""
+class Measurement(NamedTuple):
+    """What a controller sees at one policy step (batched; positions as mocap reports them)."""
+
+    obs: np.ndarray  # (n, 15) float32, the agent's normalised observation
+    drone_pos: np.ndarray  # (n, 3) [m, world] measured drone position
+    drone_vel: np.ndarray  # (n, 3) [m/s, world] onboard velocity estimate
+    pad_pos: np.ndarray  # (n, 3) [m, world] measured pad-top centre
+    t_s: np.ndarray  # (n,) [s] episode time
+
+
+def measure(world: World, cfg: ObservationConfig, realism: RealismConfig) -> Measurement:
+    """Measure every drone and pad (noise, latency) and build the observation."""
     lat = realism.latency_s
     drone = world.pos - lat * world.vel
     pad = world.pad.pos - lat * world.pad.vel
@@ -42,16 +54,13 @@ def measured_positions(world: World, realism: RealismConfig) -> tuple[np.ndarray
         for axis in range(3):
             drone[:, axis] += sigma * rng.normal(world.episode_seed, world.step_k, _NOISE_STREAM + axis)
             pad[:, axis] += sigma * rng.normal(world.episode_seed, world.step_k, _NOISE_STREAM + 3 + axis)
-    return drone, pad
+    vel = world.vel.copy()  # the onboard estimator's velocity
+    rpy = quat_to_rpy(world.quat) - lat * world.omega
+    raw = np.concatenate([rpy, vel, world.omega, pad - drone, world.pad.vel - vel], axis=1)
+    obs = np.clip(raw / observation_scale(cfg), -1.0, 1.0).astype(np.float32)
+    return Measurement(obs, drone, vel, pad, world.t_s.copy())
 
 
 def observe(world: World, cfg: ObservationConfig, realism: RealismConfig) -> np.ndarray:
     """Normalised observations of every drone: (n, 15) float32 in [-1, 1]."""
-    lat = realism.latency_s
-    drone_pos, pad_pos = measured_positions(world, realism)
-    rpy = quat_to_rpy(world.quat) - lat * world.omega
-    raw = np.concatenate(
-        [rpy, world.vel, world.omega, pad_pos - drone_pos, world.pad.vel - world.vel], axis=1
-    )
-    scale = observation_scale(cfg)
-    return np.clip(raw / scale, -1.0, 1.0).astype(np.float32)
+    return measure(world, cfg, realism).obs

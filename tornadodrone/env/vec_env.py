@@ -10,7 +10,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from tornadodrone.env.landing_env import episode_info
-from tornadodrone.env.observation import OBS_DIM, observe
+from tornadodrone.env.observation import OBS_DIM, measure
 from tornadodrone.env.reward import landing_reward, pad_distance
 from tornadodrone.env.world import World
 from tornadodrone.profiles import EnvConfig
@@ -37,7 +37,8 @@ class TornadoVecEnv(VecEnv):
         self._prev_d = np.zeros(n_envs)
 
     def _obs(self) -> np.ndarray:
-        return observe(self.world, self.cfg.observation, self.cfg.realism)
+        self._meas = measure(self.world, self.cfg.observation, self.cfg.realism)
+        return self._meas.obs
 
     def reset(self) -> np.ndarray:
         seeds = [s for s in self._seeds if s is not None]
@@ -62,7 +63,7 @@ class TornadoVecEnv(VecEnv):
 
     def step_wait(self):
         w = self.world
-        w.step(w.pos + self.cfg.action_scale_m * self._actions)
+        w.step(self._meas.drone_pos + self.cfg.action_scale_m * self._actions)
         rewards = landing_reward(w, self._prev_d, self.cfg.reward)
         terminated = w.done.copy()
         truncated = (w.step_k >= self.cfg.max_policy_steps) & ~terminated
@@ -75,7 +76,7 @@ class TornadoVecEnv(VecEnv):
                 infos[i]["terminal_observation"] = obs[i]
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i])
             w.reset(mask=dones)
-            obs[dones] = self._obs()[dones]
+            obs = self._obs()
         self._prev_d = pad_distance(w)
         return obs, rewards, dones, infos
 

@@ -1,0 +1,26 @@
+# LMPL-WD-4500 — Linear moving pad with sudden direction changes, impeller at 4500 rpm.
+# Paper section V scenario. Copy this file and change any field; unlisted fields take the
+# defaults documented in profiles/default.yaml.
+name: LMPL-WD-4500
+seed: 0
+env:
+  episode_s: 20.0
+  pad:
+    motions: [linear]
+    max_axis_speed_mps: 0.46
+  wind:
+    impeller:
+      rpm: 4500.0          # 64 mm EDF 0.3 m from the pad centre, blowing across it (jet model: profiles/default.yaml)
+  landing:                 # success: touchdown on the top, inside the footprint, then 0.5 s on it
+    max_speed_mps: 1.0
+    max_tilt_deg: 30.0
+    dwell_s: 0.5
+    crash_tilt_deg: 60.0
+  realism:                 # the sim-to-real gaps, on by default in every scenario
+    mocap_noise_m: 0.001   # sigma of Vicon position noise
+    latency_s: 0.01        # observation latency
+    mass_rand: 0.1         # mass within +-10 %
+    motor_rand: 0.05       # kf, km within +-5 %
+evaluation:
+  episodes: 100
+  seed: 1

@@ -1,0 +1,69 @@
+"""EKF + PID baseline (paper section III.D).
+
+Per drone, a filterpy ``KalmanFilter`` with the paper's constant-velocity model (state
+``[x, y, z, vx, vy, vz]``, ``A`` with the real policy period ``dt``, ``H`` picking position)
+tracks the pad from noisy mocap. The same onboard PID the agent drives then flies the drone:
+over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m``; once the
+horizontal error is under ``descend_radius_m`` it descends, and below ``final_height_m`` it
+pushes down onto the pad. Targets are kept within ``max_step_m`` of the drone so the PID never
+tilts past its sane range. The model is linear, so the "EKF" is the plain Kalman filter.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+
+from tornadodrone.env.observation import Measurement
+from tornadodrone.profiles import BaselineConfig
+
+
+def make_pad_filter(dt_s: float, cfg: BaselineConfig, pad_pos: np.ndarray) -> KalmanFilter:
+    """A constant-velocity Kalman filter on one pad, initialised at ``pad_pos`` (3,), at rest."""
+    kf = KalmanFilter(dim_x=6, dim_z=3)
+    kf.F = np.eye(6)
+    kf.F[:3, 3:] = dt_s * np.eye(3)
+    kf.H = np.eye(3, 6)
+    kf.R = cfg.meas_noise_m**2 * np.eye(3)
+    kf.Q = Q_discrete_white_noise(dim=2, dt=dt_s, var=cfg.accel_noise_mps2**2, block_size=3, order_by_dim=False)
+    kf.x = np.concatenate([pad_pos, np.zeros(3)])
+    kf.P = np.diag([cfg.meas_noise_m**2] * 3 + [0.5**2] * 3)
+    return kf
+
+
+class EkfPidBaseline:
+    """Batch controller: ``targets(measurement) -> (n, 3)`` PID target positions [m, world]."""
+
+    name = "ekf-pid"
+
+    def __init__(self, n: int, dt_s: float, cfg: BaselineConfig) -> None:
+        self.n, self.dt_s, self.cfg = n, dt_s, cfg
+        self.filters: list[KalmanFilter | None] = [None] * n
+        self.pad_estimate = np.zeros((n, 6))  # (n, 6) [m, m/s] filtered pad state
+
+    def reset(self, mask: np.ndarray, m: Measurement) -> None:
+        for i in np.flatnonzero(mask):
+            self.filters[i] = make_pad_filter(self.dt_s, self.cfg, m.pad_pos[i])
+            self.pad_estimate[i] = self.filters[i].x
+
+    def targets(self, m: Measurement, active: np.ndarray | None = None) -> np.ndarray:
+        """PID targets for every drone; filters of inactive (finished) drones are left alone."""
+        cfg = self.cfg
+        idx = range(self.n) if active is None else np.flatnonzero(active)
+        for i in idx:
+            kf = self.filters[i]
+            kf.predict()
+            kf.update(m.pad_pos[i])
+            self.pad_estimate[i] = kf.x
+        pad = self.pad_estimate[:, :3] + cfg.lookahead_s * self.pad_estimate[:, 3:]
+        err_xy = pad[:, :2] - m.drone_pos[:, :2]
+        dist_xy = np.linalg.norm(err_xy, axis=1)
+        height = m.drone_pos[:, 2] - self.pad_estimate[:, 2]
+        pad_z = self.pad_estimate[:, 2]
+        descend_z = np.where(height < cfg.final_height_m, pad_z - 0.05, m.drone_pos[:, 2] - cfg.descend_step_m)
+        z = np.where(dist_xy < cfg.descend_radius_m, descend_z, pad_z + cfg.approach_height_m)
+        target = np.column_stack([pad[:, :2], z])
+        step = target - m.drone_pos
+        norm = np.linalg.norm(step, axis=1, keepdims=True)
+        return m.drone_pos + step * np.minimum(1.0, cfg.max_step_m / np.maximum(norm, 1e-9))

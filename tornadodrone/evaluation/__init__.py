@@ -1,0 +1,1 @@
+"""Run any controller through a scenario in one batched world and compute the paper's metrics."""

@@ -1,0 +1,168 @@
+"""Run all episodes of a scenario for one controller in one batched world; write a run folder.
+
+A run folder holds, per scenario:
+    ``profile.yaml``  the resolved profile;
+    ``episodes.csv``  one row per episode (``EPISODE_COLUMNS``);
+    ``traces.npz``    per-step arrays (T, n, ...): drone pos/vel, pad pos/vel, target, wind, active;
+    ``summary.json``  the metrics of :func:`tornadodrone.evaluation.metrics.summarize` and the controller.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import NamedTuple, Protocol
+
+import numpy as np
+import pandas as pd
+
+from tornadodrone.env import rng
+from tornadodrone.env.observation import Measurement, measure
+from tornadodrone.env.world import Crash, Status, World
+from tornadodrone.evaluation import metrics
+from tornadodrone.policy.actor import MlpActor
+from tornadodrone.profiles import Profile, dump_profile
+
+EPISODE_COLUMNS = [
+    "episode", "seed", "outcome", "crash", "touchdown_offset_cm", "touchdown_speed_mps",
+    "touchdown_vz_mps", "touchdown_tilt_deg", "time_to_land_s", "velocity_correlation",
+    "velocity_snap_mps", "wind_fraction",
+]  # fmt: skip
+TRACE_FIELDS = ("drone_pos", "drone_vel", "pad_pos", "pad_vel", "target", "wind_force")
+
+
+class Controller(Protocol):
+    """Anything that turns measurements into PID target positions, in batch."""
+
+    name: str
+
+    def reset(self, mask: np.ndarray, m: Measurement) -> None: ...
+
+    def targets(self, m: Measurement, active: np.ndarray | None = None) -> np.ndarray: ...
+
+
+class PolicyController:
+    """The agent: target = measured position + action_scale * act(obs)."""
+
+    def __init__(self, actor: MlpActor, action_scale_m: float, name: str = "agent") -> None:
+        self.actor, self.scale, self.name = actor, action_scale_m, name
+
+    def reset(self, mask: np.ndarray, m: Measurement) -> None:
+        pass
+
+    def targets(self, m: Measurement, active: np.ndarray | None = None) -> np.ndarray:
+        return m.drone_pos + self.scale * self.actor.act(m.obs)
+
+
+class ScenarioResult(NamedTuple):
+    name: str
+    summary: dict
+    episodes: pd.DataFrame
+    folder: Path | None
+    wall_s: float
+
+
+def episode_seeds(seed: int, n: int) -> np.ndarray:
+    """Seeds of episodes 0..n-1 of a scenario run with ``seed``: (n,) uint64."""
+    ids = np.arange(n, dtype=np.uint64)
+    lo = rng.uniform(np.full(n, seed, dtype=np.uint64), ids, 900)
+    return (lo * 2**63).astype(np.uint64)
+
+
+def run_scenario(
+    profile: Profile,
+    make_controller: Callable[[int, float], Controller],
+    episodes: int | None = None,
+    seed: int | None = None,
+    out_dir: Path | None = None,
+    on_step: Callable[[int, int], None] | None = None,
+) -> ScenarioResult:
+    """Run ``episodes`` episodes of ``profile``'s scenario; write the run folder if ``out_dir``.
+
+    Args:
+        make_controller: ``(n, dt_s) -> Controller`` for a batch of n drones at the policy rate.
+        on_step: called with (step, max_steps) after every policy step (progress bars).
+    """
+    t0 = time.perf_counter()
+    cfg = profile.env
+    n = episodes or profile.evaluation.episodes
+    seed = profile.evaluation.seed if seed is None else seed
+    world = World(cfg, n=n)
+    seeds = episode_seeds(seed, n)
+    world.reset(seeds=seeds)
+    dt = 1.0 / cfg.policy_hz
+    ctrl = make_controller(n, dt)
+    m = measure(world, cfg.observation, cfg.realism)
+    ctrl.reset(np.ones(n, bool), m)
+    T = cfg.max_policy_steps
+    every = profile.evaluation.trace_every
+    rec = {f: np.zeros((T, n, 3), np.float32) for f in TRACE_FIELDS}
+    active_log = np.zeros((T, n), bool)
+    final_step = np.full(n, T)
+    steps = 0
+    for t in range(T):
+        active = ~world.done
+        if not active.any():
+            break
+        target = ctrl.targets(m, active)
+        world.step(target)
+        rec["target"][t] = target
+        rec["drone_pos"][t] = world.pos
+        rec["drone_vel"][t] = world.vel
+        rec["pad_pos"][t] = world.pad.pos
+        rec["pad_vel"][t] = world.pad.vel
+        rec["wind_force"][t] = world.wind_force
+        active_log[t] = active
+        final_step[active & world.done] = t + 1
+        m = measure(world, cfg.observation, cfg.realism)
+        steps = t + 1
+        if on_step:
+            on_step(t + 1, T)
+    rec = {k: v[:steps] for k, v in rec.items()}
+    active_log = active_log[:steps]
+
+    rows, pooled = [], {"actual": [], "target": [], "windy": []}
+    snap_w = max(1, int(round(metrics.SNAP_WINDOW_S * cfg.policy_hz)))
+    for i in range(n):
+        a = active_log[:, i]
+        dv, pv = rec["drone_vel"][a, i], rec["pad_vel"][a, i]
+        windy = np.linalg.norm(rec["wind_force"][a, i], axis=1) > metrics.WIND_THRESHOLD_N
+        pooled["actual"].append(rec["drone_pos"][a, i])
+        pooled["target"].append(rec["target"][a, i])
+        pooled["windy"].append(windy)
+        status = int(world.status[i])
+        outcome = {Status.SUCCESS: "success", Status.CRASHED: "crash"}.get(status, "timeout")
+        touched = world.td_time[i] > 0
+        rows.append({
+            "episode": i,
+            "seed": int(seeds[i]),
+            "outcome": outcome,
+            "crash": Crash(int(world.crash_code[i])).name.lower() if outcome == "crash" else "",
+            "touchdown_offset_cm": 100 * world.td_offset[i] if touched else np.nan,
+            "touchdown_speed_mps": float(np.linalg.norm(world.td_rel_vel[i])) if touched else np.nan,
+            "touchdown_vz_mps": float(world.td_rel_vel[i, 2]) if touched else np.nan,
+            "touchdown_tilt_deg": float(np.degrees(world.td_tilt[i])) if touched else np.nan,
+            "time_to_land_s": float(world.td_time[i]) if touched else np.nan,
+            "velocity_correlation": metrics.velocity_correlation(dv, pv),
+            "velocity_snap_mps": metrics.velocity_snap(dv, snap_w),
+            "wind_fraction": float(windy.mean()) if len(windy) else 0.0,
+        })  # fmt: skip
+    table = pd.DataFrame(rows, columns=EPISODE_COLUMNS)
+    wind_rec = metrics.wind_recognition(
+        np.concatenate(pooled["actual"]), np.concatenate(pooled["target"]), np.concatenate(pooled["windy"])
+    )
+    summary = metrics.summarize(table, wind_rec)
+    summary.update({"scenario": profile.name, "controller": ctrl.name, "seed": seed, "policy_steps": steps})
+    wall = time.perf_counter() - t0
+    folder = None
+    if out_dir is not None:
+        folder = Path(out_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        dump_profile(profile, folder / "profile.yaml")
+        table.to_csv(folder / "episodes.csv", index=False)
+        np.savez_compressed(folder / "traces.npz", active=active_log[::every], t_s=np.arange(steps)[::every] * dt,
+                            **{k: v[::every] for k, v in rec.items()})  # fmt: skip
+        (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    return ScenarioResult(profile.name, summary, table, folder, wall)
