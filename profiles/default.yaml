@@ -26,6 +26,8 @@ env:
     training: null         # the paper's eq. 1-2 force; e.g. {episode_prob: 0.2, step_prob: 0.2, max_force_n: 0.005}
     impeller:              # round-jet model of the 64 mm EDF, see ImpellerConfig in profiles.py
       rpm: 0.0             # 0 = off; the paper tests 4500 and 8500
+      rpm_range: null      # training: draw rpm per episode in [low, high] instead
+      episode_prob: 1.0    # probability that an episode has the impeller on
       offset_m: 0.3        # nozzle 0.3 m from the pad centre ...
       height_m: 0.04       # ... 4 cm above the pad top, blowing across the centre
       azimuth_deg: 180.0
@@ -54,16 +56,16 @@ env:
     far_m: 2.0
     near_m: 0.1
     gamma: -1.0
-    alpha: 10.0
-    zeta: 0.5
+    alpha: 20.0
+    zeta: 0.2
     eta: 0.002
     q_max_m: 0.2
     beta: 0.5
     edge_margin_m: 0.05
     speed_allow_mps: 0.3
     speed_k: 0.5
-    success_bonus: 10.0
-    crash_penalty: -10.0
+    success_bonus: 50.0
+    crash_penalty: -50.0
   realism:                 # off in training by default; scenarios turn it on
     mocap_noise_m: 0.0
     latency_s: 0.0

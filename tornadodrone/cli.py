@@ -151,5 +151,63 @@ def evaluate(
     )  # fmt: skip
 
 
+@app.command()
+def report(
+    runs: Annotated[list[Path], typer.Argument(help="Run folders from eval, baseline, train (and fly).")],
+    out: Annotated[Path, typer.Option(help="Where the tables, figures and report.md go.")] = Path("report"),
+    format: Annotated[str, typer.Option("--format", help="Comma-separated table formats: md, csv.")] = "md,csv",
+) -> None:
+    """Write the paper's tables (CSV, markdown), figures (PNG) and report.md from run folders."""
+    from tornadodrone.report.build import build_report
+    from tornadodrone.report.runs import ReportError
+
+    try:
+        with console.status("writing tables and figures..."):
+            path = build_report(runs, out, tuple(f.strip() for f in format.split(",") if f.strip()))
+    except (ReportError, ProfileError) as exc:
+        _fail(str(exc))
+    console.print(f"report: {path}")
+
+
+@app.command(name="train")
+def train_cmd(
+    profile: Annotated[Path, typer.Option(help="Training profile.")] = Path("profiles/train/tornado.yaml"),
+    steps: Annotated[int | None, typer.Option(help="Total env steps (default: the profile's train.steps).")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed (default: the profile's).")] = None,
+    out: Annotated[Path | None, typer.Option(help="Training run folder (default: runs/train-<time>).")] = None,
+    resume: Annotated[Path | None, typer.Option(help="Continue the killed or finished run in this folder.")] = None,
+) -> None:
+    """Train the TD3 landing agent; checkpoints, logs and actors go to the run folder."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from tornadodrone.policy.train import train
+
+    if resume is not None:
+        if not (resume / "checkpoint" / "state.json").is_file():
+            _fail(f"{resume}: no checkpoint to resume (expected {resume / 'checkpoint' / 'state.json'})")
+        prof, out = load_profile(resume / "profile.yaml"), resume
+    else:
+        try:
+            prof = load_profile(profile)
+        except ProfileError as exc:
+            _fail(str(exc))
+        out = out or Path("runs") / f"train-{time.strftime('%Y%m%d-%H%M%S')}"
+    total = steps or prof.train.steps
+    columns = (TextColumn("training"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,} steps"),
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn())  # fmt: skip
+    with Progress(*columns, console=console) as bar:
+        task = bar.add_task("train", total=total, info="")
+
+        def on_progress(p) -> None:
+            info = (f"{p.steps_per_s:,.0f}/s  reward {p.mean_reward:.1f}  success {p.success_rate:.0%}  "
+                    f"eval {p.eval_success:.0%}")  # fmt: skip
+            bar.update(task, completed=p.steps, info=info)
+
+        result = train(prof, out, steps=total, seed=seed, resume=resume is not None, on_progress=on_progress)
+    best = result.best_eval_success
+    console.print(f"{result.steps:,} steps in {result.wall_s / 60:.1f} min; best eval success {best:.1%}")
+    console.print(f"actors: {out / 'best.safetensors'}, {out / 'final.safetensors'}")
+
+
 if __name__ == "__main__":
     app()

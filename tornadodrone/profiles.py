@@ -75,6 +75,10 @@ class ImpellerConfig(_Strict):
     """
 
     rpm: float = Field(0.0, ge=0, description="impeller speed; 0 switches it off")
+    rpm_range: tuple[float, float] | None = Field(
+        None, description="training: draw each episode's rpm uniformly in this range instead of `rpm`"
+    )
+    episode_prob: float = Field(1.0, ge=0, le=1, description="probability that an episode has the impeller on")
     offset_m: float = Field(0.3, ge=0, description="distance of the nozzle from the pad centre")
     height_m: float = Field(0.04, description="nozzle height above the pad top")
     azimuth_deg: float = Field(180.0, description="direction from pad centre to nozzle, in the pad frame")
@@ -124,16 +128,16 @@ class RewardConfig(_Strict):
     far_m: float = Field(2.0, description="beyond this distance the reward is tanh(gamma)")
     near_m: float = Field(0.1, description="inside this distance the landing terms apply")
     gamma: float = Field(-1.0, description="reward (before tanh) when farther than far_m")
-    alpha: float = Field(10.0, description="scale of the progress term alpha*(d_prev - d)")
-    zeta: float = Field(0.5, description="attractive potential 1/2*zeta*R^2")
+    alpha: float = Field(20.0, description="scale of the progress term alpha*(d_prev - d)")
+    zeta: float = Field(0.2, description="attractive potential 1/2*zeta*R^2")
     eta: float = Field(0.002, description="repulsive potential strength")
     q_max_m: float = Field(0.2, description="repulsive potential range")
     beta: float = Field(0.5, description="penalty below the pad top or near its edge")
     edge_margin_m: float = Field(0.05, description="edge penalty inside this margin of the pad edge")
     speed_allow_mps: float = Field(0.3, description="relative speed allowed before the speed term bites")
     speed_k: float = Field(0.5, description="slope of the speed term Delta per m/s above the allowance")
-    success_bonus: float = Field(10.0, description="terminal reward on a successful landing")
-    crash_penalty: float = Field(-10.0, description="terminal reward on a crash")
+    success_bonus: float = Field(50.0, description="terminal reward on a successful landing")
+    crash_penalty: float = Field(-50.0, description="terminal reward on a crash (worse than any run of step rewards)")
 
 
 class RealismConfig(_Strict):
@@ -190,6 +194,31 @@ class BaselineConfig(_Strict):
     final_height_m: float = Field(0.08, gt=0, description="below this height above the pad, push down to land")
 
 
+class TrainConfig(_Strict):
+    """TD3 (stable-baselines3) on the batched VecEnv."""
+
+    steps: int = Field(1_000_000, gt=0, description="environment steps (all envs together)")
+    n_envs: int = Field(32, gt=0, description="episodes stepped together in one World")
+    net_arch: list[int] = Field([256, 256], min_length=1, description="hidden layers of actor and critics")
+    learning_rate: float = Field(1e-3, gt=0)
+    buffer_size: int = Field(1_000_000, gt=0)
+    batch_size: int = Field(256, gt=0)
+    learning_starts: int = Field(10_000, ge=0, description="env steps of random actions before learning")
+    gamma: float = Field(0.99, gt=0, le=1)
+    tau: float = Field(0.005, gt=0, le=1)
+    gradient_steps: int = Field(8, gt=0, description="gradient steps per VecEnv step (of n_envs env steps)")
+    policy_delay: int = Field(2, gt=0)
+    action_noise: float = Field(0.1, ge=0, description="sigma of Gaussian exploration noise")
+    fused_adam: bool = Field(True, description="torch's fused Adam (~20 % faster updates on CPU)")
+    torch_threads: int = Field(1, gt=0, description="1 keeps the other core for the env and evaluation")
+    eval_every_steps: int = Field(50_000, gt=0)
+    eval_episodes: int = Field(40, gt=0)
+    eval_scenarios: list[str] = Field(
+        ["lmpl", "cmpl", "ctl", "lmpl-wd-8500"], description="scenarios whose mean success picks the best actor"
+    )
+    checkpoint_every_s: float = Field(180.0, gt=0, description="wall time between resumable checkpoints")
+
+
 class EvaluationConfig(_Strict):
     """How a scenario is evaluated."""
 
@@ -208,6 +237,7 @@ class Profile(_Strict):
     env: EnvConfig = EnvConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
     baseline: BaselineConfig = BaselineConfig()
+    train: TrainConfig = TrainConfig()
 
 
 def _field_path(loc: tuple[Any, ...]) -> str:

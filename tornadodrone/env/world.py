@@ -161,7 +161,9 @@ class World:
         origin, direction = wind.impeller_geometry(cfg.wind.impeller)
         self.jet_origin[idx] = origin
         self.jet_dir[idx] = direction
-        self.jet_rpm[idx] = cfg.wind.impeller.rpm
+        imp = cfg.wind.impeller
+        rpm = np.full(len(idx), imp.rpm) if imp.rpm_range is None else u(105, *imp.rpm_range)
+        self.jet_rpm[idx] = np.where(u(106) < imp.episode_prob, rpm, 0.0)
 
     # ------------------------------------------------------------------ stepping
     def _kernel_arrays(self) -> tuple[np.ndarray, ...]:

@@ -1,0 +1,108 @@
+"""Training: a short run beats random on a tiny task; kill-and-resume continues; exports are pickle-free."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tornadodrone.env.vec_env import TornadoVecEnv
+from tornadodrone.policy import MlpActor
+from tornadodrone.policy.actor import random_actor
+from tornadodrone.policy.train import train
+from tornadodrone.profiles import parse_profile
+
+TINY = {
+    "name": "tiny",
+    "seed": 3,
+    "env": {
+        "episode_s": 3.0,
+        "action_scale_m": 0.25,
+        "start": {"height_above_pad_m": [0.3, 0.4], "radius_m": [0.0, 0.15]},
+    },
+    "train": {
+        "steps": 6000, "n_envs": 16, "net_arch": [64, 64], "batch_size": 64, "learning_starts": 800,
+        "gradient_steps": 2, "eval_every_steps": 100000, "eval_episodes": 8, "eval_scenarios": ["spl"],
+        "checkpoint_every_s": 1000, "action_noise": 0.2,
+    },
+}  # fmt: skip
+
+
+def mean_return(actor: MlpActor, profile, episodes: int = 32) -> float:
+    env = TornadoVecEnv(profile.env, episodes, seed=123)
+    obs = env.reset()
+    total, done_once = np.zeros(episodes), np.zeros(episodes, bool)
+    for _ in range(profile.env.max_policy_steps + 1):
+        obs, r, dones, _ = env.step(actor.act(obs))
+        total += np.where(done_once, 0.0, r)
+        done_once |= dones
+    return float(total.mean())
+
+
+@pytest.mark.slow
+def test_short_training_beats_random_on_a_tiny_task(tmp_path):
+    prof = parse_profile(TINY)
+    result = train(prof, tmp_path, steps=6000)
+    trained = MlpActor.load(tmp_path / "final.safetensors")
+    random_scores = [mean_return(random_actor(seed=s), prof) for s in range(3)]
+    assert mean_return(trained, prof) > max(random_scores) + 5.0
+    assert result.steps >= 6000
+    card = trained.card
+    assert card["steps"] == result.steps and card["seed"] == 3
+    for name in ("profile.yaml", "progress.csv", "evals.csv", "train.json", "checkpoint/weights.safetensors"):
+        assert (tmp_path / name).exists(), name
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_where_it_stopped(tmp_path):
+    prof = dict(TINY, train={**TINY["train"], "checkpoint_every_s": 2.0, "steps": 200000})
+    path = tmp_path / "p.yaml"
+    import yaml
+
+    path.write_text(yaml.safe_dump(prof))
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "tornadodrone.cli", "train"]
+    proc = subprocess.Popen([*cmd, "--profile", str(path), "--out", str(run)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    state_file = run / "checkpoint" / "state.json"
+    deadline = time.time() + 120
+    def saved_steps() -> int:
+        return json.loads(state_file.read_text())["num_timesteps"] if state_file.exists() else 0
+
+    while time.time() < deadline and saved_steps() <= 1500:
+        time.sleep(0.5)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = saved_steps()
+    assert killed_at > 1500
+    assert not (run / "final.safetensors").exists()
+    target = killed_at + 1000
+    done = subprocess.run([*cmd, "--resume", str(run), "--steps", str(target)],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    final = json.loads((run / "train.json").read_text())
+    assert target <= final["steps"] < target + 100  # continued the count, did not restart from zero
+    assert final["wall_s"] > 0
+    with np.load(run / "checkpoint" / "replay.npz") as buf:
+        assert len(buf["rewards"]) * 16 >= final["steps"] - 16  # the replay buffer came back too
+
+
+def test_resume_without_checkpoint_is_one_line_error(tmp_path):
+    from typer.testing import CliRunner
+
+    from tornadodrone.cli import app
+
+    res = CliRunner().invoke(app, ["train", "--resume", str(tmp_path)])
+    assert res.exit_code == 2 and "no checkpoint" in res.output
+
+
+def test_exported_file_loads_without_pickle(tmp_path):
+    path = tmp_path / "a.safetensors"
+    random_actor().save(path)
+    assert b"\x80\x04" not in path.read_bytes()[:64]  # no pickle protocol header
+    assert Path(path).stat().st_size < 100_000

@@ -1,0 +1,161 @@
+"""The paper's figures as PNG files (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tornadodrone.env import wind  # noqa: E402
+from tornadodrone.env.reward import landing_reward  # noqa: E402
+from tornadodrone.env.world import World  # noqa: E402
+from tornadodrone.evaluation import metrics  # noqa: E402
+from tornadodrone.profiles import EnvConfig, load_profile  # noqa: E402
+from tornadodrone.report.runs import EvalRun, ScenarioRun, TrainRun  # noqa: E402
+
+DRONE, PAD, IMPELLER = "tab:blue", "tab:red", "tab:green"
+
+
+def _episode(sc: ScenarioRun, tr: dict) -> int:
+    """The first successful episode if any, else episode 0."""
+    ok = np.flatnonzero(sc.episodes["outcome"].to_numpy() == "success")
+    return int(ok[0]) if len(ok) else 0
+
+
+def trajectory_figure(sc: ScenarioRun, path: Path) -> Path:
+    """3-D and top-down trajectory of one episode: drone blue, pad red, impeller green, touchdown x."""
+    tr = sc.traces()
+    i = _episode(sc, tr)
+    a = tr["active"][:, i]
+    drone, pad = tr["drone_pos"][a, i], tr["pad_pos"][a, i]
+    prof = load_profile(sc.folder / "profile.yaml")
+    imp = prof.env.wind.impeller
+    fig = plt.figure(figsize=(11, 5))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax2 = fig.add_subplot(1, 2, 2)
+    ax3.plot(*drone.T, color=DRONE, label="drone")
+    ax3.plot(*pad.T, color=PAD, label="pad top centre")
+    ax2.plot(drone[:, 0], drone[:, 1], color=DRONE, label="drone")
+    ax2.plot(pad[:, 0], pad[:, 1], color=PAD, label="pad top centre")
+    if imp.rpm > 0 or imp.rpm_range:
+        origin, _ = wind.impeller_geometry(imp)
+        nozzle = pad + origin  # pad frame ~ world frame up to the pad's small tilt
+        ax3.plot(*nozzle.T, color=IMPELLER, label="impeller")
+        ax2.plot(nozzle[:, 0], nozzle[:, 1], color=IMPELLER, label="impeller")
+    row = sc.episodes.iloc[i]
+    if row["outcome"] == "success" or not np.isnan(row["touchdown_offset_cm"]):
+        ax3.scatter(*drone[-1], color="k", marker="x", s=60, label="touchdown")
+        ax2.scatter(drone[-1, 0], drone[-1, 1], color="k", marker="x", s=60, label="touchdown")
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z [m]")
+    ax2.set_xlabel("x [m]")
+    ax2.set_ylabel("y [m]")
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.legend(loc="best", fontsize=8)
+    fig.suptitle(f"{sc.name}: episode {i} ({row['outcome']})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def velocity_figure(sc: ScenarioRun, path: Path) -> Path:
+    """Drone and pad velocity per axis over time for one episode."""
+    tr = sc.traces()
+    i = _episode(sc, tr)
+    a = tr["active"][:, i]
+    t = tr["t_s"][a]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+    for k, ax in enumerate(axes):
+        ax.plot(t, tr["drone_vel"][a, i, k], color=DRONE, label="drone")
+        ax.plot(t, tr["pad_vel"][a, i, k], color=PAD, label="pad")
+        ax.set_ylabel(f"v{'xyz'[k]} [m/s]")
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{sc.name}: velocities, episode {i}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def wind_recognition_figure(run: EvalRun, path: Path) -> Path:
+    """Bars of actual-vs-predicted position Pearson per axis, wind vs no-wind, per scenario."""
+    names, wind_r, calm_r = [], [], []
+    for name, sc in run.scenarios.items():
+        tr = sc.traces()
+        act = tr["active"]
+        windy = np.linalg.norm(tr["wind_force"], axis=2) > metrics.WIND_THRESHOLD_N
+        rec = metrics.wind_recognition(tr["drone_pos"][act], tr["target"][act], windy[act])
+        names.append(name)
+        wind_r.append([rec[f"{ax}_wind"] for ax in "xyz"])
+        calm_r.append([rec[f"{ax}_no_wind"] for ax in "xyz"])
+    wind_r, calm_r = np.nan_to_num(np.array(wind_r)), np.nan_to_num(np.array(calm_r))
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(names)), 4))
+    for k, axis in enumerate("xyz"):
+        ax.bar(x + (k - 1) * 0.27 - 0.06, calm_r[:, k], 0.12, label=f"{axis} no wind", color=f"C{k}", alpha=0.5)
+        ax.bar(x + (k - 1) * 0.27 + 0.06, wind_r[:, k], 0.12, label=f"{axis} wind", color=f"C{k}")
+    ax.set_xticks(x, names, rotation=30, ha="right")
+    ax.set_ylabel("Pearson(actual, predicted)")
+    ax.set_ylim(-0.2, 1.05)
+    ax.legend(ncol=3, fontsize=7)
+    ax.set_title(f"Wind recognition: {run.label}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def training_figure(run: TrainRun, path: Path) -> Path:
+    """Mean training-episode reward and length vs steps (paper Figs. 5-6)."""
+    p = run.progress.dropna(subset=["mean_reward"])
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax1.plot(p["steps"], p["mean_reward"], color="C0")
+    ax1.set_ylabel("mean episode reward")
+    ax2.plot(p["steps"], p["mean_length"], color="C1")
+    ax2.set_ylabel("mean episode length [steps]")
+    ax2.set_xlabel("environment steps")
+    if run.evals is not None and len(run.evals):
+        ax3 = ax1.twinx()
+        ax3.plot(run.evals["steps"], run.evals["mean"], "k--o", ms=3, label="eval success")
+        ax3.set_ylabel("eval success")
+        ax3.set_ylim(0, 1)
+    fig.suptitle(f"Training: {run.folder.name}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def reward_figure(cfg: EnvConfig, path: Path) -> Path:
+    """The step reward over the x-z plane through the pad centre (drone still, no progress)."""
+    xs, zs = np.linspace(-2.0, 2.0, 161), np.linspace(0.05, 2.5, 99)
+    X, Z = np.meshgrid(xs, zs)
+    n = X.size
+    world = World(cfg, n=n)
+    world.reset()
+    world.pad.pos[:] = [0.0, 0.0, cfg.pad.top_height_m]
+    world.pad.vel[:] = 0.0
+    world.pos[:] = np.column_stack([X.ravel(), np.zeros(n), Z.ravel()])
+    world.vel[:] = 0.0
+    d = np.linalg.norm(world.pad.pos - world.pos, axis=1)
+    r = landing_reward(world, d, cfg.reward).reshape(X.shape)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    mesh = ax.pcolormesh(X, Z, r, cmap="viridis", shading="auto")
+    half = cfg.pad.size_m / 2
+    ax.add_patch(plt.Rectangle((-half, cfg.pad.top_height_m - cfg.pad.size_m), 2 * half, cfg.pad.size_m,
+                               fill=False, edgecolor="r", lw=1.5))  # fmt: skip
+    fig.colorbar(mesh, label="step reward")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_title("Landing reward around the pad (y = 0, drone at rest)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
