@@ -17,17 +17,25 @@ $(BIN)/.installed: pyproject.toml
 setup: $(BIN)/.installed
 
 test: setup
-	$(BIN)/ruff check tornadodrone tests benchmarks
+	$(BIN)/ruff check tornadodrone tests benchmarks scripts
 	$(BIN)/pytest -q
 
 lint: setup
-	$(BIN)/ruff check tornadodrone tests benchmarks
+	$(BIN)/ruff check tornadodrone tests benchmarks scripts
 
 bench: setup
 	$(BIN)/python benchmarks/bench_world.py
+	$(BIN)/python benchmarks/bench_eval.py
+	$(BIN)/python benchmarks/bench_inference.py
 
+# The main job on the bundled defaults: bundled agent and baseline over all eight scenarios, then the report.
+DEMO_EPISODES ?= 100
 demo: setup
-	$(BIN)/tornado bench
+	rm -rf runs/demo
+	$(BIN)/tornado eval --scenario all --episodes $(DEMO_EPISODES) --out runs/demo/agent
+	$(BIN)/tornado baseline --scenario all --episodes $(DEMO_EPISODES) --out runs/demo/baseline
+	$(BIN)/tornado report runs/demo/agent runs/demo/baseline --out runs/demo/report
+	@echo "report: runs/demo/report/report.md"
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -64,6 +64,7 @@ env:
     edge_margin_m: 0.05
     speed_allow_mps: 0.3
     speed_k: 0.5
+    time_penalty: 0.0
     success_bonus: 50.0
     crash_penalty: -50.0
   realism:                 # off in training by default; scenarios turn it on

@@ -127,7 +127,9 @@ def baseline(
 
 @app.command(name="eval")
 def evaluate(
-    policy: Annotated[Path, typer.Option(help="Actor file (.safetensors) written by `tornado train`.")],
+    policy: Annotated[
+        Path | None, typer.Option(help="Actor file (.safetensors) from `tornado train`; default: the bundled agent.")
+    ] = None,
     scenario: ScenarioOpt = "all",
     episodes: EpisodesOpt = None,
     seed: SeedOpt = None,
@@ -135,8 +137,9 @@ def evaluate(
 ) -> None:
     """Evaluate a trained policy through scenarios; write a run folder and print the table."""
     from tornadodrone.evaluation.runner import PolicyController
-    from tornadodrone.policy import MlpActor, PolicyError
+    from tornadodrone.policy import BUNDLED_POLICY, MlpActor, PolicyError
 
+    policy = policy or BUNDLED_POLICY
     try:
         actor = MlpActor.load(policy)
     except PolicyError as exc:

@@ -136,6 +136,7 @@ class RewardConfig(_Strict):
     edge_margin_m: float = Field(0.05, description="edge penalty inside this margin of the pad edge")
     speed_allow_mps: float = Field(0.3, description="relative speed allowed before the speed term bites")
     speed_k: float = Field(0.5, description="slope of the speed term Delta per m/s above the allowance")
+    time_penalty: float = Field(0.0, ge=0, description="per-step cost inside the tanh: hovering is not free")
     success_bonus: float = Field(50.0, description="terminal reward on a successful landing")
     crash_penalty: float = Field(-50.0, description="terminal reward on a crash (worse than any run of step rewards)")
 

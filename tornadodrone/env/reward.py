@@ -9,7 +9,8 @@ training profile). With ``d`` the distance from the drone to the pad-top centre:
   ``U_rep = 1/2 eta (1/sigma - 1/Q)^2`` for obstacle clearance ``sigma < Q`` (the floor, and the
   pad's side while below its top), ``unsafe`` flags a drone below the pad top or within
   ``edge_margin_m`` of its edge close above it, and ``Delta = -speed_k * max(0, |v_rel| -
-  speed_allow - d)`` penalises drone-vs-pad speed beyond an allowance that grows with distance.
+  speed_allow - d)`` penalises drone-vs-pad speed beyond an allowance that grows with distance;
+  ``time_penalty`` (ours) makes hovering above the pad cost something, so landing pays.
   We read the paper's ``alpha (d_target - R)`` as progress between steps.
 * terminal steps: ``success_bonus`` on a landing, ``crash_penalty`` on a crash.
 """
@@ -42,7 +43,7 @@ def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig) -
     unsafe = below_top | near_edge
     v_rel = np.linalg.norm(world.vel - world.pad.vel, axis=1)
     delta = -cfg.speed_k * np.maximum(0.0, v_rel - cfg.speed_allow_mps - d)
-    shaped = cfg.alpha * (prev_distance - d) - u_att - u_rep - cfg.beta * unsafe + delta
+    shaped = cfg.alpha * (prev_distance - d) - u_att - u_rep - cfg.beta * unsafe + delta - cfg.time_penalty
     r = np.where(d > cfg.far_m, np.tanh(cfg.gamma), np.tanh(shaped))
     r = np.where(world.status == Status.SUCCESS, cfg.success_bonus, r)
     r = np.where(world.status == Status.CRASHED, cfg.crash_penalty, r)

@@ -1,0 +1,78 @@
+"""Bundle a trained actor with the package: `python scripts/bundle_policy.py TRAIN_RUN [--episodes 500]`.
+
+Copies ``TRAIN_RUN/best.safetensors`` to ``tornadodrone/policies/tornado.safetensors``, evaluates it
+and the baseline over all eight scenarios (realism on) and writes ``MODEL_CARD.md`` beside it with
+the profile, seed, steps, wall time, machine and the evaluation table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import shutil
+from pathlib import Path
+
+from tornadodrone.ekf import EkfPidBaseline
+from tornadodrone.evaluation.runner import PolicyController
+from tornadodrone.evaluation.suite import run_suite
+from tornadodrone.policy import BUNDLED_POLICY, MlpActor
+from tornadodrone.profiles import load_profile, resolve_scenarios
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("train_run", type=Path)
+    ap.add_argument("--episodes", type=int, default=500)
+    ap.add_argument("--out", type=Path, default=Path("runs/bundle"))
+    args = ap.parse_args()
+    BUNDLED_POLICY.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(args.train_run / "best.safetensors", BUNDLED_POLICY)
+    actor = MlpActor.load(BUNDLED_POLICY)
+    profiles = [load_profile(p) for p in resolve_scenarios("all")]
+    agent = run_suite(profiles, lambda prof: (lambda n, dt: PolicyController(actor, actor.action_scale_m)), "eval",
+                      args.out / "agent", args.episodes)  # fmt: skip
+    base = run_suite(profiles, lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), "baseline",
+                     args.out / "baseline", args.episodes)  # fmt: skip
+    train_json = args.train_run / "train.json"
+    train = json.loads(train_json.read_text()) if train_json.exists() else {}
+    card = actor.card
+    rows = []
+    for a, b in zip(agent, base, strict=True):
+        sa, sb = a.summary, b.summary
+        lo, hi = sa["success_ci95"]
+        pa, pb = sa["precision_cm"], sb["precision_cm"]
+        rows.append(f"| {a.name} | {100 * sa['success_rate']:.1f} % ({100 * lo:.1f}-{100 * hi:.1f}) | "
+                    f"{pa['mean']:.2f} ± {pa['std']:.2f} | {100 * sb['success_rate']:.1f} % | "
+                    f"{pb['mean']:.2f} ± {pb['std']:.2f} |")  # fmt: skip
+    prof_text = actor.meta.get("profile", "")
+    total_min = train.get("wall_s", 0) / 60
+    text = f"""# TornadoDrone bundled agent
+
+`tornado.safetensors`: the TD3 actor (SB3 MlpPolicy, ReLU hidden layers, tanh output), pickle-free.
+
+| | |
+|---|---|
+| training profile | `profiles/train/tornado.yaml` (resolved copy below) |
+| seed | {card.get('seed', train.get('seed'))} |
+| env steps at this checkpoint | {card.get('steps')} (run total {train.get('steps')}) |
+| wall time at this checkpoint | {card.get('wall_s', 0) / 60:.1f} min (run total {total_min:.1f} min) |
+| machine | {train.get('machine', platform.platform())}, 2 CPU cores, torch 1 thread |
+| policy rate | {actor.policy_hz} Hz, action scale {actor.action_scale_m} m |
+| selection | best mean success on the training-time evaluation (LMPL, CMPL, CTL, LMPL-WD-8500; seed 1000) |
+
+## Evaluation ({args.episodes} episodes per scenario, seed 1, realism on)
+
+`python scripts/bundle_policy.py {args.train_run} --episodes {args.episodes}`
+(`tornado eval --scenario all --episodes {args.episodes}` gives the agent's half):
+
+| scenario | agent success (95 % CI) | agent precision cm | EKF+PID success | EKF+PID precision cm |
+|---|---|---|---|---|
+{chr(10).join(rows)}
+
+## Resolved training profile
+
+```yaml
+{prof_text}```
+"""
+    (BUNDLED_POLICY.parent / "MODEL_CARD.md").write_text(text)
+    print("\n".join(rows))
