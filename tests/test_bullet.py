@@ -61,3 +61,24 @@ def test_touchdown_and_crash_detected_in_both(worlds, pos, pad_pos, status, cras
     for w in worlds(pos, pad_pos):
         w.step_rpm(np.zeros((1, 4)), n_substeps=240)
         assert (w.status[0], w.crash_code[0]) == (status, crash), type(w).__name__
+
+
+def test_baseline_lands_in_pybullet_and_episodes_do_not_collide():
+    from tornadodrone.ekf import EkfPidBaseline
+    from tornadodrone.evaluation.runner import run_scenario
+    from tornadodrone.profiles import load_profile, resolve_scenarios
+
+    prof = load_profile(resolve_scenarios("spl")[0])
+    r = run_scenario(prof, lambda n, dt: EkfPidBaseline(n, dt, prof.baseline), episodes=6, seed=3,
+                     make_world=BulletWorld)  # fmt: skip
+    assert (r.episodes["outcome"] == "success").all()  # 6 pads within 0.5 m of the origin overlap
+    assert r.summary["precision_cm"]["mean"] < 5.0
+
+
+def test_gui_needs_pybullet_physics():
+    from typer.testing import CliRunner
+
+    from tornadodrone.cli import app
+
+    res = CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--gui"])
+    assert res.exit_code == 2 and "--physics pybullet" in res.output

@@ -82,7 +82,24 @@ def _load_scenarios(scenario: str) -> list[Profile]:
         raise  # unreachable
 
 
-def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path | None, episodes, seed, extra=None):
+PhysicsOpt = Annotated[str, typer.Option(help="numpy (batched, fast) or pybullet (reference physics, slow).")]
+GuiOpt = Annotated[bool, typer.Option(help="With --physics pybullet: open PyBullet's viewer.")]
+
+
+def _world_factory(physics: str, gui: bool):
+    if physics == "numpy":
+        if gui:
+            _fail("--gui needs --physics pybullet")
+        return None
+    if physics != "pybullet":
+        _fail(f"--physics: unknown {physics!r} (numpy or pybullet)")
+    from tornadodrone.env.bullet import BulletWorld
+
+    return lambda cfg, n: BulletWorld(cfg, n=n, gui=gui)
+
+
+def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path | None, episodes, seed, extra=None,
+                   make_world=None):  # fmt: skip
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from tornadodrone.evaluation.suite import run_suite
@@ -95,7 +112,7 @@ def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path
         def on_step(name: str, t: int, total: int) -> None:
             bar.update(tasks[name], completed=t)
 
-        results = run_suite(profiles, controller_for, kind, out, episodes, seed, on_step, extra)
+        results = run_suite(profiles, controller_for, kind, out, episodes, seed, on_step, extra, make_world)
     table = Table(title=f"{kind}: {results[0].summary['controller']}  ->  {out}")
     for col in ("scenario", "episodes", "success", "95% CI", "precision cm (mean ± std)", "crashes", "wall s"):
         left = col in ("scenario", "crashes")
@@ -114,15 +131,20 @@ def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path
 
 @app.command()
 def baseline(
-    scenario: ScenarioOpt = "all", episodes: EpisodesOpt = None, seed: SeedOpt = None, out: OutOpt = None
+    scenario: ScenarioOpt = "all",
+    episodes: EpisodesOpt = None,
+    seed: SeedOpt = None,
+    out: OutOpt = None,
+    physics: PhysicsOpt = "numpy",
+    gui: GuiOpt = False,
 ) -> None:
     """Run the paper's EKF + PID baseline through scenarios; write a run folder and print the table."""
     from tornadodrone.ekf import EkfPidBaseline
 
+    make_world = _world_factory(physics, gui)
     profiles = _load_scenarios(scenario)
-    _run_and_print(
-        "baseline", profiles, lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), out, episodes, seed
-    )
+    _run_and_print("baseline", profiles, lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), out,
+                   episodes, seed, {"physics": physics}, make_world)  # fmt: skip
 
 
 @app.command(name="eval")
@@ -134,12 +156,15 @@ def evaluate(
     episodes: EpisodesOpt = None,
     seed: SeedOpt = None,
     out: OutOpt = None,
+    physics: PhysicsOpt = "numpy",
+    gui: GuiOpt = False,
 ) -> None:
-    """Evaluate a trained policy through scenarios; write a run folder and print the table."""
+    """Evaluate a trained policy (default: the bundled agent); write a run folder and print the table."""
     from tornadodrone.evaluation.runner import PolicyController
     from tornadodrone.policy import BUNDLED_POLICY, MlpActor, PolicyError
 
     policy = policy or BUNDLED_POLICY
+    make_world = _world_factory(physics, gui)
     try:
         actor = MlpActor.load(policy)
     except PolicyError as exc:
@@ -150,7 +175,7 @@ def evaluate(
             _fail(f"{policy}: trained at {actor.policy_hz} Hz, scenario {prof.name} runs at {prof.env.policy_hz} Hz")
     _run_and_print(
         "eval", profiles, lambda prof: (lambda n, dt: PolicyController(actor, actor.action_scale_m)),
-        out, episodes, seed, {"policy": str(policy)},
+        out, episodes, seed, {"policy": str(policy), "physics": physics}, make_world,
     )  # fmt: skip
 
 

@@ -49,6 +49,13 @@ class BulletWorld(World):
         for body in self.drones + self.pads:
             pb.changeDynamics(body, -1, linearDamping=0, angularDamping=0, lateralFriction=cfg.pad.friction_mu,
                               restitution=0.0, physicsClientId=c)  # fmt: skip
+        # Episodes share the client but not the space: a drone touches only its own pad and the floor.
+        for i, drone in enumerate(self.drones):
+            for j in range(n):
+                if j != i:
+                    pb.setCollisionFilterPair(drone, self.pads[j], -1, -1, 0, physicsClientId=c)
+                if j > i:
+                    pb.setCollisionFilterPair(drone, self.drones[j], -1, -1, 0, physicsClientId=c)
         self._sync_bodies()
 
     def close(self) -> None:

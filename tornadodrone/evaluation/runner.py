@@ -78,18 +78,20 @@ def run_scenario(
     seed: int | None = None,
     out_dir: Path | None = None,
     on_step: Callable[[int, int], None] | None = None,
+    make_world: Callable[..., World] = World,
 ) -> ScenarioResult:
     """Run ``episodes`` episodes of ``profile``'s scenario; write the run folder if ``out_dir``.
 
     Args:
         make_controller: ``(n, dt_s) -> Controller`` for a batch of n drones at the policy rate.
         on_step: called with (step, max_steps) after every policy step (progress bars).
+        make_world: ``(cfg, n=...) -> World``; pass ``BulletWorld`` to fly the episodes in PyBullet.
     """
     t0 = time.perf_counter()
     cfg = profile.env
     n = episodes or profile.evaluation.episodes
     seed = profile.evaluation.seed if seed is None else seed
-    world = World(cfg, n=n)
+    world = make_world(cfg, n=n)
     seeds = episode_seeds(seed, n)
     world.reset(seeds=seeds)
     dt = 1.0 / cfg.policy_hz
@@ -155,6 +157,8 @@ def run_scenario(
     )
     summary = metrics.summarize(table, wind_rec)
     summary.update({"scenario": profile.name, "controller": ctrl.name, "seed": seed, "policy_steps": steps})
+    if hasattr(world, "close"):
+        world.close()
     wall = time.perf_counter() - t0
     folder = None
     if out_dir is not None:

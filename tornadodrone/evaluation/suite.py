@@ -27,6 +27,7 @@ def run_suite(
     seed: int | None = None,
     on_step: Callable[[str, int, int], None] | None = None,
     extra: dict | None = None,
+    make_world: Callable | None = None,
 ) -> list[ScenarioResult]:
     """Evaluate every profile; write ``out_dir/run.json`` describing the run and one folder per scenario."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -34,9 +35,9 @@ def run_suite(
     results = []
     for prof in profiles:
         step = (lambda t, T, name=prof.name: on_step(name, t, T)) if on_step else None
-        results.append(
-            run_scenario(prof, controller_for(prof), episodes, seed, out_dir / scenario_dirname(prof.name), step)
-        )
+        kwargs = {"make_world": make_world} if make_world else {}
+        folder = out_dir / scenario_dirname(prof.name)
+        results.append(run_scenario(prof, controller_for(prof), episodes, seed, folder, step, **kwargs))
     meta = {
         "kind": kind,
         "controller": results[0].summary["controller"] if results else None,
