@@ -197,6 +197,53 @@ def report(
     console.print(f"report: {path}")
 
 
+@app.command()
+def fly(
+    profile: Annotated[Path, typer.Option(help="Flight profile (profiles/flight/).")] = Path(
+        "profiles/flight/dry-run.yaml"
+    ),
+    policy: Annotated[
+        Path | None, typer.Option(help="Actor file; default: the profile's, else the bundled agent.")
+    ] = None,
+    out: Annotated[Path | None, typer.Option(help="Flight log folder (default: runs/fly-<time>).")] = None,
+) -> None:
+    """Fly the agent on a Crazyflie through cflib; a profile with an `emulator` block is a dry run.
+
+    Exit codes: 0 landed on the pad, 1 ended without a landing (landed in place), 3 no Crazyflie
+    within the connect deadline, 4 battery too low, 5 radio link lost, 6 mocap lost (landed),
+    7 geofence (landed), 8 tilt limit (motors stopped), 9 emergency stop, 130 interrupted (landed).
+    """
+    from tornadodrone.link.flight import FlightError, fly_profile
+    from tornadodrone.policy import BUNDLED_POLICY, MlpActor, PolicyError
+
+    try:
+        prof = load_profile(profile)
+    except ProfileError as exc:
+        _fail(str(exc))
+    if prof.flight is None:
+        _fail(f"{profile}: no flight section")
+    if prof.flight.emulator is None:
+        _fail(f"{profile}: flight.emulator: only dry runs are built so far (motion capture for real flights is next)")
+    path = policy or (Path(prof.flight.policy) if prof.flight.policy else BUNDLED_POLICY)
+    try:
+        actor = MlpActor.load(path)
+    except PolicyError as exc:
+        _fail(str(exc))
+    out = out or Path("runs") / f"fly-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        with console.status(f"flying {prof.flight.uri} ..."):
+            log = fly_profile(prof, actor, out)
+    except FlightError as exc:
+        typer.echo(f"error: {exc} (flight log: {out})", err=True)
+        raise typer.Exit(exc.code) from None
+    td = log.touchdown
+    where = f", {td['offset_cm']:.1f} cm from the pad centre at {td['speed_mps']:.2f} m/s" if td else ""
+    console.print(f"{log.outcome}: {log.reason}{where}; setpoints {log.setpoint_rate_hz():.1f} Hz, "
+                  f"loop jitter p99 {log.jitter_ms()['p99']:.1f} ms")  # fmt: skip
+    console.print(f"flight log: {out}")
+    raise typer.Exit(log.exit_code)
+
+
 @app.command(name="train")
 def train_cmd(
     profile: Annotated[Path, typer.Option(help="Training profile.")] = Path("profiles/train/tornado.yaml"),

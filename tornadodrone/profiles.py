@@ -228,6 +228,67 @@ class EvaluationConfig(_Strict):
     trace_every: int = Field(1, gt=0, description="keep every k-th policy step in traces.npz")
 
 
+class FaultsConfig(_Strict):
+    """Faults the Crazyflie emulator injects (seconds after it starts; null = never)."""
+
+    silent_after_s: float | None = Field(None, description="stop answering: the link goes silent")
+    close_after_s: float | None = Field(None, description="close the UDP port (0 = closed from the start)")
+    low_battery: bool = Field(False, description="report 3.6 V")
+    drop_prob: float = Field(0.0, ge=0, lt=1, description="drop this fraction of incoming packets")
+    mocap_pause_after_s: float | None = Field(None, description="the sim mocap stops sending frames")
+
+
+class EmulatorConfig(_Strict):
+    """Dry run: an emulated Crazyflie on the flight URI flying a scenario's world."""
+
+    scenario: str = Field("spl", description="scenario id or .yaml whose env (pad motion, wind) the drone flies in")
+    seed: int = Field(0, description="episode seed of the emulated world")
+    drone_start_m: tuple[float, float] = Field((-0.8, 0.0), description="where the drone sits before take-off")
+    faults: FaultsConfig = FaultsConfig()
+
+
+class MocapConfig(_Strict):
+    type: Literal["sim"] = Field("sim", description="sim: poses from the emulator's world (dry runs)")
+    noise_m: float = Field(0.001, ge=0, description="sim: sigma of position noise")
+    rate_hz: float = Field(100.0, gt=0)
+
+
+class SafetyConfig(_Strict):
+    """Limits the flight supervisor enforces; each response is documented in README (fly)."""
+
+    connect_timeout_s: float = Field(5.0, gt=0, description="cflib's open_link has no deadline; ours")
+    mocap_stale_s: float = Field(0.1, gt=0, description="no fresh mocap frame for this long: hold, then land")
+    hold_before_land_s: float = Field(0.5, ge=0, description="how long to hold on stale mocap before landing")
+    link_silent_s: float = Field(0.3, gt=0, description="no log packet for this long: abort")
+    tilt_limit_deg: float = Field(45.0, gt=0, description="beyond this: stop the motors")
+    battery_warn_v: float = 3.8
+    battery_critical_v: float = Field(3.7, description="below this before take-off: refuse to fly")
+    max_flight_s: float = Field(40.0, gt=0, description="agent phase longer than this: land")
+
+
+class FlightConfig(_Strict):
+    """A real (or dry-run) flight: link, mocap, arena, rates, limits, policy."""
+
+    uri: str = Field("udp://127.0.0.1:19850", description="radio://0/80/2M/E7E7E7E7E7 for a real Crazyflie")
+    policy: str | None = Field(None, description="actor file; null = the bundled agent")
+    mocap: MocapConfig = MocapConfig()
+    arena_min_m: tuple[float, float, float] = (-2.5, -2.5, -0.1)
+    arena_max_m: tuple[float, float, float] = (2.5, 2.5, 2.5)
+    start_height_m: float = Field(1.2, gt=0, description="take-off height (absolute z) before the agent takes over")
+    takeoff_s: float = Field(2.0, gt=0)
+    setpoint_hz: float = Field(100.0, ge=100, description="position setpoints are re-sent at this rate")
+    touchdown_height_m: float = Field(0.035, gt=0, description="drone centre this close above the pad top: touchdown")
+    land_s: float = Field(2.0, gt=0, description="duration of the high-level landing")
+    safety: SafetyConfig = SafetyConfig()
+    emulator: EmulatorConfig | None = Field(None, description="present: fly an emulated Crazyflie on `uri` (dry run)")
+
+    @model_validator(mode="after")
+    def _mocap_source(self) -> FlightConfig:
+        if self.mocap.type == "sim" and self.emulator is None:
+            raise ValueError("mocap.type sim reads the emulator's world: add an emulator block (dry run)")
+        return self
+
+
 class Profile(_Strict):
     """A whole profile file. Sections other than ``env`` are read by their commands."""
 
@@ -239,6 +300,7 @@ class Profile(_Strict):
     evaluation: EvaluationConfig = EvaluationConfig()
     baseline: BaselineConfig = BaselineConfig()
     train: TrainConfig = TrainConfig()
+    flight: FlightConfig | None = None
 
 
 def _field_path(loc: tuple[Any, ...]) -> str:

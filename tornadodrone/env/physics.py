@@ -83,6 +83,7 @@ class KernelParams(NamedTuple):
     jet_rpm_ref: float
     jet_nozzle_radius_m: float
     jet_spread: float  # growth of the jet half-width per metre along its axis
+    cut_motors: float  # 1: touchdown and crashes cut the motors (the task); 0: they don't (firmware emulation)
 
 
 def kernel_params(
@@ -101,6 +102,7 @@ def kernel_params(
     jet_nozzle_radius_m: float,
     jet_spread: float,
     gains: cf.PidGains = _DSL_GAINS,
+    cut_motors: bool = True,
 ) -> KernelParams:
     """Build the kernel constants from cf2x facts and the task geometry."""
     return KernelParams(
@@ -112,7 +114,7 @@ def kernel_params(
         gains.torque_limit, pad_half_m, pad_height_m, cf.COLLISION_RADIUS_M,
         cf.COLLISION_HEIGHT_M, friction_mu, *arena_m, math.cos(crash_tilt_rad),
         land_max_speed_mps, land_max_tilt_rad, land_dwell_s, jet_force_ref_n, jet_rpm_ref,
-        jet_nozzle_radius_m, jet_spread,
+        jet_nozzle_radius_m, jet_spread, float(cut_motors),
     )  # fmt: skip
 
 
@@ -393,7 +395,8 @@ def _advance(
                     td_offset[i] = math.sqrt(u * u + v * v)
                     td_time[i] = t_s[i] + dt
                     speed = math.sqrt(rvx * rvx + rvy * rvy + rvz * rvz)
-                    motors_on[i] = False  # as the real flight does: touchdown cuts the motors
+                    if P.cut_motors > 0.0:  # as the real flight does: touchdown cuts the motors
+                        motors_on[i] = False
                     if speed > P.land_max_speed_mps or tilt > P.land_max_tilt_rad:
                         st = CRASHED
                         crash_code[i] = CRASH_HARD_LANDING
@@ -426,7 +429,8 @@ def _advance(
                 if st == FLYING or st == LANDED:
                     st = CRASHED
                     crash_code[i] = CRASH_PAD_SIDE
-                    motors_on[i] = False
+                    if P.cut_motors > 0.0:
+                        motors_on[i] = False
             # Floor.
             floor_below = hh * abs(R[8]) + rad * math.sqrt(max(0.0, 1.0 - R[8] * R[8]))
             if pz < floor_below:
@@ -441,18 +445,21 @@ def _advance(
                 if st == FLYING or st == LANDED:
                     st = CRASHED
                     crash_code[i] = CRASH_FLOOR
-                    motors_on[i] = False
+                    if P.cut_motors > 0.0:
+                        motors_on[i] = False
 
             # --- landing bookkeeping -------------------------------------------------------------
             if st == FLYING:
                 if R[8] < P.crash_tilt_cos:
                     st = CRASHED
                     crash_code[i] = CRASH_TILT
-                    motors_on[i] = False
+                    if P.cut_motors > 0.0:
+                        motors_on[i] = False
                 elif abs(px) > P.arena_x or abs(py) > P.arena_y or pz > P.arena_z:
                     st = CRASHED
                     crash_code[i] = CRASH_ARENA
-                    motors_on[i] = False
+                    if P.cut_motors > 0.0:
+                        motors_on[i] = False
             elif st == LANDED:
                 if not on_top and w > below + 0.01 or abs(u) > half or abs(v) > half:
                     st = CRASHED

@@ -54,6 +54,8 @@ class World:
         cfg: the world and task (``profile.env``).
         n: number of drones (and pads).
         seed: seeds the draw of episode seeds when :meth:`reset` is not given them.
+        cut_motors: touchdown and crashes cut the motors (the task's rule); the flight emulator
+            turns this off, since there the flight code decides.
 
     State arrays (all float64 unless noted):
         pos (n, 3) [m, world]; quat (n, 4) [qx, qy, qz, qw; body -> world];
@@ -64,7 +66,7 @@ class World:
         acting during the last physics step; pad: :class:`~tornadodrone.env.pad.PadState`.
     """
 
-    def __init__(self, cfg: EnvConfig, n: int = 1, seed: int = 0) -> None:
+    def __init__(self, cfg: EnvConfig, n: int = 1, seed: int = 0, cut_motors: bool = True) -> None:
         self.cfg = cfg
         self.n = n
         self.dt_s = 1.0 / cfg.physics_hz
@@ -85,6 +87,7 @@ class World:
             jet_rpm_ref=imp.rpm_ref,
             jet_nozzle_radius_m=imp.nozzle_radius_m,
             jet_spread=imp.spread,
+            cut_motors=cut_motors,
         )
         z = lambda *shape: np.zeros(shape)  # noqa: E731
         self.pos, self.vel, self.omega = z(n, 3), z(n, 3), z(n, 3)
