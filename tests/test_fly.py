@@ -56,6 +56,10 @@ def test_dry_run_lands_on_static_and_moving_pad(actor, tmp_path, scenario):
     traces = np.load(tmp_path / "flight" / "traces.npz")
     assert traces["drone_pos"].shape[0] == len(log.steps) > 10
     assert "armed" in events(log) and "agent takes over" in events(log)
+    from tornadodrone.report.build import build_report
+
+    report = build_report([tmp_path], tmp_path / "report")  # the flight log is a run folder report reads
+    assert "| FLIGHT | 100.0 |" in report.read_text()
 
 
 def test_silent_link_aborts_within_its_reaction_time(actor, tmp_path):
