@@ -66,6 +66,7 @@ env:
     speed_k: 0.5
     time_penalty: 0.0
     success_bonus: 50.0
+    precision_weight: 0.0
     crash_penalty: -50.0
   realism:                 # off in training by default; scenarios turn it on
     mocap_noise_m: 0.0

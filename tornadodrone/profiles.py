@@ -138,6 +138,9 @@ class RewardConfig(_Strict):
     speed_k: float = Field(0.5, description="slope of the speed term Delta per m/s above the allowance")
     time_penalty: float = Field(0.0, ge=0, description="per-step cost inside the tanh: hovering is not free")
     success_bonus: float = Field(50.0, description="terminal reward on a successful landing")
+    precision_weight: float = Field(
+        0.0, ge=0, le=1, description="success reward shrinks by this fraction at an offset of half the pad side"
+    )
     crash_penalty: float = Field(-50.0, description="terminal reward on a crash (worse than any run of step rewards)")
 
 

@@ -12,7 +12,8 @@ training profile). With ``d`` the distance from the drone to the pad-top centre:
   speed_allow - d)`` penalises drone-vs-pad speed beyond an allowance that grows with distance;
   ``time_penalty`` (ours) makes hovering above the pad cost something, so landing pays.
   We read the paper's ``alpha (d_target - R)`` as progress between steps.
-* terminal steps: ``success_bonus`` on a landing, ``crash_penalty`` on a crash.
+* terminal steps: ``success_bonus * (1 - precision_weight * min(1, offset / half_side))`` on a
+  landing (ours: the paper scores precision, so the reward does too), ``crash_penalty`` on a crash.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig) -
     delta = -cfg.speed_k * np.maximum(0.0, v_rel - cfg.speed_allow_mps - d)
     shaped = cfg.alpha * (prev_distance - d) - u_att - u_rep - cfg.beta * unsafe + delta - cfg.time_penalty
     r = np.where(d > cfg.far_m, np.tanh(cfg.gamma), np.tanh(shaped))
-    r = np.where(world.status == Status.SUCCESS, cfg.success_bonus, r)
+    miss = np.minimum(1.0, world.td_offset / half)  # touchdown offset as a fraction of half the pad side
+    r = np.where(world.status == Status.SUCCESS, cfg.success_bonus * (1 - cfg.precision_weight * miss), r)
     r = np.where(world.status == Status.CRASHED, cfg.crash_penalty, r)
     return r.astype(np.float32)

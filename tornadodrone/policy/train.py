@@ -6,7 +6,8 @@
     ``evals.csv``             periodic evaluations (success per scenario, mean);
     ``tb/``                   TensorBoard logs (SB3's losses and ours);
     ``checkpoint/``           the latest resumable checkpoint (see :mod:`.checkpoint`);
-    ``best.safetensors``      the actor with the best mean evaluation success;
+    ``actors/``               the actor at every evaluation (``step_<steps>.safetensors``);
+    ``best.safetensors``      the actor with the best mean evaluation success (ties: smaller offset);
     ``final.safetensors``     the actor at the end;
     ``train.json``            steps, wall time, machine, best evaluation.
 """
@@ -100,12 +101,14 @@ def export_actor(model: TD3, profile: Profile, card: dict | None = None) -> MlpA
 
 
 def evaluate_actor(actor: MlpActor, scenarios: list[Profile], episodes: int, seed: int = EVAL_SEED) -> dict[str, float]:
-    """Success rate per scenario (and their mean under ``"mean"``)."""
-    out = {}
+    """Success rate per scenario, their ``"mean"``, and ``"offset_cm"``: mean touchdown offset of successes."""
+    out, offsets = {}, []
     for prof in scenarios:
         r = run_scenario(prof, lambda n, dt: PolicyController(actor, actor.action_scale_m), episodes, seed)
         out[prof.name] = r.summary["success_rate"]
+        offsets.append(r.summary["precision_cm"]["mean"])
     out["mean"] = float(np.mean(list(out.values()))) if out else float("nan")
+    out["offset_cm"] = float(np.nanmean(offsets)) if offsets and not np.all(np.isnan(offsets)) else float("nan")
     return out
 
 
@@ -141,6 +144,7 @@ class _Run:
         self.finished: list[tuple[float, int, bool]] = []
         self.wall_before = state.get("wall_s", 0.0)
         self.best = state.get("best_eval_success", -1.0)
+        self.best_offset = state.get("best_eval_offset_cm", float("inf"))
         self.last_eval = state.get("last_eval_step", 0)
         self.eval_success = state.get("last_eval_success", float("nan"))
         self.t0 = time.perf_counter()
@@ -155,8 +159,8 @@ class _Run:
         return self.wall_before + time.perf_counter() - self.t0
 
     def state(self) -> dict:
-        return {"wall_s": self.wall_s, "best_eval_success": self.best, "last_eval_step": self.last_eval,
-                "last_eval_success": self.eval_success}  # fmt: skip
+        return {"wall_s": self.wall_s, "best_eval_success": self.best, "best_eval_offset_cm": self.best_offset,
+                "last_eval_step": self.last_eval, "last_eval_success": self.eval_success}  # fmt: skip
 
     def after_step(self, model: TD3) -> bool:
         tc, now, steps = self.profile.train, time.perf_counter(), model.num_timesteps
@@ -180,10 +184,15 @@ class _Run:
                 w.writerow(["steps", "wall_s", *result.keys()])
             w.writerow([steps, round(self.wall_s, 1), *(round(v, 4) for v in result.values())])
         model.logger.record("eval/success_mean", result["mean"])
-        if result["mean"] > self.best:
-            self.best = result["mean"]
-            card = {"steps": steps, "wall_s": round(self.wall_s, 1), "eval": result, "seed": self.profile.seed}
-            export_actor(model, self.profile, card).save(self.folder / "best.safetensors")
+        card = {"steps": steps, "wall_s": round(self.wall_s, 1), "eval": result, "seed": self.profile.seed}
+        actor = export_actor(model, self.profile, card)
+        (self.folder / "actors").mkdir(exist_ok=True)
+        actor.save(self.folder / "actors" / f"step_{steps:08d}.safetensors")
+        # Best: highest mean success; among equals, the smaller mean touchdown offset.
+        offset = result["offset_cm"] if np.isfinite(result["offset_cm"]) else float("inf")
+        if result["mean"] > self.best or (result["mean"] == self.best and offset < self.best_offset):
+            self.best, self.best_offset = result["mean"], offset
+            actor.save(self.folder / "best.safetensors")
 
     def checkpoint(self, model: TD3) -> None:
         save_checkpoint(model, self.folder / "checkpoint", self.state())
