@@ -123,3 +123,20 @@ def test_sigterm_lands_and_flushes_the_log(tmp_path):
     assert proc.returncode == fl.EXIT_INTERRUPTED, err[-2000:]
     s = summary(out)
     assert s["reason"] == "signal SIGTERM" and s["events"][-1][1] == "landed, motors off"
+
+
+def test_second_signal_is_an_emergency_stop(tmp_path):
+    prof = tmp_path / "p.yaml"
+    text = (ROOT / "profiles" / "flight" / "dry-run.yaml").read_text().replace("19850", str(next(_ports)))
+    prof.write_text(text.replace("scenario: lmpl", "scenario: spl").replace("land_s: 2.0", "land_s: 6.0"))
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "tornadodrone.cli", "fly", "--profile", str(prof), "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    os.kill(proc.pid, signal.SIGINT)  # first: land (slowly)
+    time.sleep(0.5)
+    os.kill(proc.pid, signal.SIGINT)  # second: cut the motors now
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == fl.EXIT_ESTOP, err[-2000:]
+    whats = [w for _, w in summary(out)["events"]]
+    assert whats[-1] == "motors stopped: emergency stop" and any(w.startswith("land: signal SIGINT") for w in whats)

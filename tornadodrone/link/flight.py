@@ -16,7 +16,7 @@ Safety supervisor (checked every loop iteration, so within one period of 10 ms p
 | drone outside the arena (geofence) | land | 7 |
 | tilt beyond ``tilt_limit_deg`` | stop the motors | 8 |
 | Ctrl-C / SIGTERM | land | 130 |
-| ``emergency_stop()`` | cut the motors (supervisor emergency stop) | 9 |
+| a second Ctrl-C / SIGTERM, or ``emergency_stop()`` | cut the motors (supervisor emergency stop) | 9 |
 | agent phase longer than ``max_flight_s`` | land | 1 |
 | touchdown on the pad | stop the motors | 0 |
 
@@ -384,6 +384,8 @@ class Flight:
         self.cf.high_level_commander.land(0.0, self.cfg.land_s)
         deadline = time.monotonic() + self.cfg.land_s + 2.0
         while time.monotonic() < deadline:
+            if self._estop.is_set():
+                return self._cut(EXIT_ESTOP, "emergency stop", emergency=True)
             self._poll_mocap()
             if time.monotonic() - self.last_log_s > self.cfg.safety.link_silent_s:
                 break
@@ -409,6 +411,8 @@ def fly(profile: Profile, actor: MlpActor, mocap: MocapSource, out_dir: Path) ->
     handlers = {}
 
     def on_signal(signum, _frame):
+        if flight.stop_requested:  # the second one: no more landing, cut the motors
+            flight.emergency_stop()
         flight.stop_requested = f"signal {signal.Signals(signum).name}"
 
     if threading.current_thread() is threading.main_thread():
