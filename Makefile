@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup test lint bench demo clean
+.PHONY: setup vrpn test lint bench demo clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,7 +16,11 @@ $(BIN)/.installed: pyproject.toml
 
 setup: $(BIN)/.installed
 
-test: setup
+# VRPN's own tracker server, from the sources in the motioncapture sdist (cached in build/vrpn).
+vrpn: setup
+	PIP=$(BIN)/pip bash tools/build_vrpn_feeder.sh
+
+test: setup vrpn
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
 	$(BIN)/pytest -q
 

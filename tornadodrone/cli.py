@@ -206,6 +206,9 @@ def fly(
         Path | None, typer.Option(help="Actor file; default: the profile's, else the bundled agent.")
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Flight log folder (default: runs/fly-<time>).")] = None,
+    pad: Annotated[
+        str | None, typer.Option(help="Mocap for pad and drone: sim, vrpn, vicon, optitrack or qualisys.")
+    ] = None,
 ) -> None:
     """Fly the agent on a Crazyflie through cflib; a profile with an `emulator` block is a dry run.
 
@@ -222,8 +225,15 @@ def fly(
         _fail(str(exc))
     if prof.flight is None:
         _fail(f"{profile}: no flight section")
-    if prof.flight.emulator is None:
-        _fail(f"{profile}: flight.emulator: only dry runs are built so far (motion capture for real flights is next)")
+    if pad is not None:
+        from tornadodrone.profiles import parse_profile
+
+        data = prof.model_dump(mode="json")
+        data["flight"]["mocap"]["type"] = pad
+        try:
+            prof = parse_profile(data, f"{profile} with --pad {pad}")
+        except ProfileError as exc:
+            _fail(str(exc))
     path = policy or (Path(prof.flight.policy) if prof.flight.policy else BUNDLED_POLICY)
     try:
         actor = MlpActor.load(path)

@@ -238,7 +238,8 @@ class FaultsConfig(_Strict):
     close_after_s: float | None = Field(None, description="close the UDP port (0 = closed from the start)")
     low_battery: bool = Field(False, description="report 3.6 V")
     drop_prob: float = Field(0.0, ge=0, lt=1, description="drop this fraction of incoming packets")
-    mocap_pause_after_s: float | None = Field(None, description="the sim mocap stops sending frames")
+    mocap_pause_after_s: float | None = Field(None, description="the mocap (sim or VRPN feeder) stops sending frames")
+    mocap_omit_pad: bool = Field(False, description="the VRPN feeder never publishes the pad body")
 
 
 class EmulatorConfig(_Strict):
@@ -250,9 +251,20 @@ class EmulatorConfig(_Strict):
     faults: FaultsConfig = FaultsConfig()
 
 
+MocapType = Literal["sim", "vrpn", "vicon", "optitrack", "qualisys"]
+
+
 class MocapConfig(_Strict):
-    type: Literal["sim"] = Field("sim", description="sim: poses from the emulator's world (dry runs)")
-    noise_m: float = Field(0.001, ge=0, description="sim: sigma of position noise")
+    """Where poses come from. ``sim`` reads the emulator's world; the others go through the
+    ``motioncapture`` package (``vrpn``: host ``HOST:3883``; ``vicon``/``optitrack``/``qualisys``: ``HOST``).
+    In a dry run with ``vrpn``, our VRPN server publishes the emulated drone and pad on the host's port."""
+
+    type: MocapType = Field("sim", description="sim | vrpn | vicon | optitrack | qualisys")
+    host: str = Field("127.0.0.1:3883", description="motion-capture server (not used by sim)")
+    drone_body: str = Field("cf", description="rigid-body name of the Crazyflie")
+    pad_body: str = Field("pad", description="rigid-body name of the landing pad")
+    connect_timeout_s: float = Field(3.0, gt=0, description="both bodies must be in the stream within this")
+    noise_m: float = Field(0.001, ge=0, description="dry runs: sigma of position noise on the emulated poses")
     rate_hz: float = Field(100.0, gt=0)
 
 
@@ -289,6 +301,8 @@ class FlightConfig(_Strict):
     def _mocap_source(self) -> FlightConfig:
         if self.mocap.type == "sim" and self.emulator is None:
             raise ValueError("mocap.type sim reads the emulator's world: add an emulator block (dry run)")
+        if self.mocap.type != "sim" and self.emulator is not None and self.mocap.type != "vrpn":
+            raise ValueError(f"a dry run can publish its poses over vrpn only, not {self.mocap.type}")
         return self
 
 

@@ -32,6 +32,7 @@ import signal
 import statistics
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,7 +43,7 @@ import yaml
 from tornadodrone.env.observation import observation_scale
 from tornadodrone.evaluation import metrics
 from tornadodrone.evaluation.runner import EPISODE_COLUMNS
-from tornadodrone.link.mocap import MocapFrame, MocapSource
+from tornadodrone.link.mocap import MocapError, MocapFrame, MocapSource, MotionCaptureSource
 from tornadodrone.policy.actor import MlpActor
 from tornadodrone.profiles import FlightConfig, ObservationConfig, Profile, dump_profile, parse_profile
 
@@ -65,6 +66,7 @@ class FlightLog:
     steps: list[dict] = field(default_factory=list)  # one per loop iteration
     events: list[tuple[float, str]] = field(default_factory=list)  # (t_s, what happened)
     setpoint_times: list[float] = field(default_factory=list)
+    mocap_latency_s: list[float] = field(default_factory=list)  # frame arrival -> the setpoint computed from it
     loop_periods: list[float] = field(default_factory=list)
     outcome: str = "timeout"
     reason: str = ""
@@ -78,6 +80,12 @@ class FlightLog:
         if len(self.setpoint_times) < 2:
             return 0.0
         return (len(self.setpoint_times) - 1) / (self.setpoint_times[-1] - self.setpoint_times[0])
+
+    def latency_ms(self) -> dict[str, float]:
+        if not self.mocap_latency_s:
+            return {"median": math.nan, "p99": math.nan}
+        lat = 1000 * np.array(self.mocap_latency_s)
+        return {"median": float(np.median(lat)), "p99": float(np.percentile(lat, 99))}
 
     def jitter_ms(self) -> dict[str, float]:
         if len(self.loop_periods) < 2:
@@ -112,6 +120,7 @@ class FlightLog:
         summary.update({
             "scenario": "FLIGHT", "controller": "agent", "exit_code": self.exit_code, "reason": self.reason,
             "events": self.events, "setpoint_rate_hz": self.setpoint_rate_hz(), "loop_jitter_ms": self.jitter_ms(),
+            "mocap_to_setpoint_ms": self.latency_ms(),
         })  # fmt: skip
         (sub / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
         meta = {"kind": "fly", "controller": "agent", "scenarios": ["FLIGHT"], "exit_code": self.exit_code}
@@ -130,7 +139,7 @@ def _quat_to_euler(q: np.ndarray) -> np.ndarray:
 class Flight:
     """One flight of ``actor`` with ``cfg`` over an open link to ``uri`` (see module docstring)."""
 
-    def __init__(self, cfg: FlightConfig, actor: MlpActor, mocap: MocapSource, log: FlightLog) -> None:
+    def __init__(self, cfg: FlightConfig, actor: MlpActor, mocap: MocapSource | None, log: FlightLog) -> None:
         self.cfg, self.actor, self.mocap, self.log = cfg, actor, mocap, log
         trained = parse_profile(yaml.safe_load(actor.meta.get("profile", "{}")) or {})
         self.obs_cfg: ObservationConfig = trained.env.observation
@@ -331,7 +340,10 @@ class Flight:
                     next_policy = now + policy_period
                     action = self.actor.act(self._observation())
                     target = self.frame.drone_pos + self.actor.action_scale_m * action
-                self._send_setpoint(target)
+                    self._send_setpoint(target)
+                    self.log.mocap_latency_s.append(time.monotonic() - self.frame.t_s)
+                else:
+                    self._send_setpoint(target)
                 self._record(target)
                 if self._touchdown():
                     return self._cut(EXIT_LANDED_ON_PAD, "touchdown on the pad", landed=True)
@@ -403,11 +415,11 @@ class Flight:
             self.cf.close_link()
 
 
-def fly(profile: Profile, actor: MlpActor, mocap: MocapSource, out_dir: Path) -> FlightLog:
+def fly(profile: Profile, actor: MlpActor, make_mocap: Callable[[], MocapSource], out_dir: Path) -> FlightLog:
     """Connect, check, fly and land; always write the run folder. Raises :class:`FlightError` before take-off."""
     cfg = profile.flight
     log = FlightLog()
-    flight = Flight(cfg, actor, mocap, log)
+    flight = Flight(cfg, actor, None, log)
     handlers = {}
 
     def on_signal(signum, _frame):
@@ -419,6 +431,10 @@ def fly(profile: Profile, actor: MlpActor, mocap: MocapSource, out_dir: Path) ->
         for sig in (signal.SIGINT, signal.SIGTERM):
             handlers[sig] = signal.signal(sig, on_signal)
     try:
+        try:
+            flight.mocap = make_mocap()
+        except MocapError as exc:
+            raise FlightError(str(exc), EXIT_MOCAP_LOST) from None
         flight.connect()
         flight.preflight()
         flight.run()
@@ -432,7 +448,8 @@ def fly(profile: Profile, actor: MlpActor, mocap: MocapSource, out_dir: Path) ->
         try:
             flight.close()
         finally:
-            mocap.close()
+            if flight.mocap is not None:
+                flight.mocap.close()
             log.write(out_dir, profile)
     return log
 
@@ -440,14 +457,22 @@ def fly(profile: Profile, actor: MlpActor, mocap: MocapSource, out_dir: Path) ->
 
 
 def fly_profile(profile: Profile, actor: MlpActor, out_dir: Path) -> FlightLog:
-    """Fly ``profile.flight``; with an ``emulator`` block, against an emulated Crazyflie on its URI."""
+    """Fly ``profile.flight``; with an ``emulator`` block, against an emulated Crazyflie on its URI (dry run)."""
     from urllib.parse import urlparse
 
     from tornadodrone.link.emulator import CrazyflieEmulator, Faults
     from tornadodrone.link.mocap import SimMocap
+    from tornadodrone.link.vrpn_feeder import VrpnPoseFeeder
     from tornadodrone.profiles import load_profile, resolve_scenarios
 
     cfg = profile.flight
+    m = cfg.mocap
+
+    def real_mocap() -> MocapSource:
+        return MotionCaptureSource(m.type, m.host, m.drone_body, m.pad_body, m.connect_timeout_s)
+
+    if cfg.emulator is None:
+        return fly(profile, actor, real_mocap, out_dir)
     emu_cfg = cfg.emulator
     scenario = load_profile(resolve_scenarios(emu_cfg.scenario)[0])
     url = urlparse(cfg.uri)
@@ -457,5 +482,13 @@ def fly_profile(profile: Profile, actor: MlpActor, out_dir: Path) -> FlightLog:
     emu = CrazyflieEmulator(scenario.env, url.hostname or "127.0.0.1", url.port or 19850, emu_cfg.drone_start_m,
                             emu_cfg.seed, faults)  # fmt: skip
     with emu:
-        mocap = SimMocap(emu, cfg.mocap.rate_hz, cfg.mocap.noise_m, f.mocap_pause_after_s, emu_cfg.seed)
-        return fly(profile, actor, mocap, out_dir)
+        if m.type == "sim":
+            return fly(profile, actor, lambda: SimMocap(emu, m.rate_hz, m.noise_m, f.mocap_pause_after_s, emu_cfg.seed),
+                       out_dir)  # fmt: skip
+        port = int(m.host.rsplit(":", 1)[1]) if ":" in m.host else 3883
+        feeder = VrpnPoseFeeder(emu, port, m.drone_body, m.pad_body, m.rate_hz, m.noise_m, f.mocap_pause_after_s,
+                                f.mocap_omit_pad, emu_cfg.seed)  # fmt: skip
+        try:
+            return fly(profile, actor, real_mocap, out_dir)
+        finally:
+            feeder.close()

@@ -5,6 +5,7 @@ Quaternions are scalar-last ``[qx, qy, qz, qw]``, positions [m, world].
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import NamedTuple, Protocol
 
@@ -54,3 +55,79 @@ class SimMocap:
 
     def close(self) -> None:
         pass
+
+
+class MocapError(Exception):
+    """No usable motion-capture stream; the message is one line naming the host."""
+
+
+class MotionCaptureSource:
+    """Drone and pad poses from a motion-capture system through the ``motioncapture`` package.
+
+    A worker thread calls ``waitForNextFrame`` (which releases the GIL) and keeps the latest pose
+    of each body with the time it arrived; :meth:`read` returns a frame once both bodies have a
+    pose newer than the last frame returned. Construction waits at most ``timeout_s`` for both
+    bodies (some backends block forever when no server answers; the worker thread absorbs that).
+    """
+
+    def __init__(self, kind: str, host: str, drone_body: str, pad_body: str, timeout_s: float = 3.0) -> None:
+        self.kind, self.host, self.names = kind, host, (drone_body, pad_body)
+        self._latest: dict[str, tuple[float, np.ndarray, np.ndarray]] = {}
+        self._seen: set[str] = set()
+        self._error: str | None = None
+        self._stop = threading.Event()
+        self._last_t = -np.inf
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._work, daemon=True)
+        self._thread.start()
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not self._error:
+            with self._lock:
+                if all(n in self._latest for n in self.names):
+                    return
+            time.sleep(0.01)
+        self._stop.set()
+        self._thread.join(timeout=0.5)  # a backend still trying to connect may take longer; it is a daemon
+        where = f"{kind}://{host}"
+        if self._error:
+            raise MocapError(f"{where}: {self._error}")
+        if not self._seen:
+            raise MocapError(f"{where}: no motion-capture frames within {timeout_s:.1f} s")
+        missing = [n for n in self.names if n not in self._seen]
+        raise MocapError(f"{where}: rigid body {', '.join(map(repr, missing))} not in the stream "
+                         f"(seen: {', '.join(sorted(self._seen))})")  # fmt: skip
+
+    def _work(self) -> None:
+        try:
+            import motioncapture
+
+            mc = motioncapture.connect(self.kind, {"hostname": self.host})
+        except Exception as exc:  # noqa: BLE001 - any backend failure ends the stream, with its message
+            self._error = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            return
+        while not self._stop.is_set():
+            mc.waitForNextFrame()
+            now = time.monotonic()
+            bodies = mc.rigidBodies
+            with self._lock:
+                for name, body in bodies.items():
+                    self._seen.add(name)
+                    if name in self.names:
+                        q = body.rotation  # motioncapture's Quaternion (x, y, z, w accessors)
+                        self._latest[name] = (now, np.array(body.position, float), np.array([q.x, q.y, q.z, q.w]))
+
+    def read(self) -> MocapFrame | None:
+        with self._lock:
+            if not all(n in self._latest for n in self.names):
+                return None
+            (td, dp, dq), (tp, pp, pq) = (self._latest[n] for n in self.names)
+        t = min(td, tp)
+        if t <= self._last_t:
+            return None
+        self._last_t = t
+        return MocapFrame(t, dp, dq, pp, pq)
+
+    def close(self) -> None:
+        # Join: motioncapture's VRPN backend keeps one global instance, so two live connections mix.
+        self._stop.set()
+        self._thread.join(timeout=2.0)

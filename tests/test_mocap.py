@@ -1,0 +1,106 @@
+"""Motion capture through the motioncapture package against a real VRPN server (build/vrpn/vrpn_feeder)."""
+
+import itertools
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tornadodrone.link import flight as fl
+from tornadodrone.link.flight import FlightError, fly_profile
+from tornadodrone.link.mocap import MocapError, MotionCaptureSource
+from tornadodrone.link.vrpn_feeder import FEEDER
+from tornadodrone.policy import BUNDLED_POLICY, MlpActor
+from tornadodrone.profiles import load_profile
+
+ROOT = Path(__file__).resolve().parents[1]
+_ports = itertools.count(3900)
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture
+def feeder():
+    port = next(_ports)
+    proc = subprocess.Popen([str(FEEDER), str(port)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().startswith("ready")
+    stop = threading.Event()
+    lines: list[str] = []
+
+    def pump():
+        while not stop.is_set():
+            proc.stdin.write("".join(lines))
+            proc.stdin.flush()
+            time.sleep(0.01)
+
+    t = threading.Thread(target=pump, daemon=True)
+    t.start()
+    yield port, lines
+    stop.set()
+    t.join()
+    proc.stdin.write("quit\n")
+    proc.stdin.flush()
+    proc.wait(timeout=5)
+
+
+def test_vrpn_poses_and_quaternion_order(feeder):
+    port, lines = feeder
+    lines += ["cf 0.1 -0.2 0.3 0 0 0.3826834 0.9238795\n", "pad 1.0 2.0 0.5 0.1 0.2 0.3 0.9273618\n"]
+    src = MotionCaptureSource("vrpn", f"127.0.0.1:{port}", "cf", "pad", timeout_s=3.0)
+    try:
+        frame = None
+        for _ in range(100):
+            frame = src.read() or frame
+            time.sleep(0.01)
+        assert frame is not None
+        np.testing.assert_allclose(frame.drone_pos, [0.1, -0.2, 0.3], atol=1e-6)
+        np.testing.assert_allclose(frame.drone_quat, [0, 0, 0.3826834, 0.9238795], atol=1e-6)  # x, y, z, w
+        np.testing.assert_allclose(frame.pad_quat, [0.1, 0.2, 0.3, 0.9273618], atol=1e-6)
+    finally:
+        src.close()
+
+
+def test_missing_pad_body_is_named(feeder):
+    port, lines = feeder
+    lines.append("cf 0 0 0 0 0 0 1\n")
+    with pytest.raises(MocapError, match=r"vrpn://127\.0\.0\.1:\d+: rigid body 'pad' not in the stream \(seen: cf\)"):
+        MotionCaptureSource("vrpn", f"127.0.0.1:{port}", "cf", "pad", timeout_s=1.0)
+
+
+def test_unreachable_host_fails_within_the_deadline():
+    t0 = time.monotonic()
+    with pytest.raises(MocapError, match=r"vrpn://127\.0\.0\.1:3999: no motion-capture frames within 1\.0 s"):
+        MotionCaptureSource("vrpn", "127.0.0.1:3999", "cf", "pad", timeout_s=1.0)
+    # deadline + up to ~1 s: motioncapture.connect holds the GIL while VRPN tries to reach the server
+    assert time.monotonic() - t0 < 1.0 + 1.5
+
+
+def vrpn_profile(faults=None):
+    base = load_profile(ROOT / "profiles" / "flight" / "dry-run-vrpn.yaml")
+    f = base.flight
+    port = next(_ports)
+    emulator = f.emulator.model_copy(update={"faults": f.emulator.faults.model_copy(update=faults or {})})
+    mocap = f.mocap.model_copy(update={"host": f"127.0.0.1:{port}"})
+    new = f.model_copy(update={"uri": f"udp://127.0.0.1:{port + 16000}", "mocap": mocap, "emulator": emulator})
+    return base.model_copy(update={"flight": new})
+
+
+def test_vrpn_dry_run_lands_on_the_moving_pad(tmp_path):
+    log = fly_profile(vrpn_profile(), MlpActor.load(BUNDLED_POLICY), tmp_path)
+    assert log.exit_code == fl.EXIT_LANDED_ON_PAD, log.events
+    assert log.setpoint_rate_hz() >= 95 and log.latency_ms()["median"] < 20
+
+
+def test_vrpn_dropout_holds_then_lands(tmp_path):
+    log = fly_profile(vrpn_profile({"mocap_pause_after_s": 3.5}), MlpActor.load(BUNDLED_POLICY), tmp_path)
+    assert log.exit_code == fl.EXIT_MOCAP_LOST
+    whats = [w for _, w in log.events]
+    assert any(w.startswith("hold: mocap stale") for w in whats) and whats[-1] == "landed, motors off"
+
+
+def test_vrpn_stream_without_pad_never_takes_off(tmp_path):
+    with pytest.raises(FlightError) as exc:
+        fly_profile(vrpn_profile({"mocap_omit_pad": True}), MlpActor.load(BUNDLED_POLICY), tmp_path)
+    assert exc.value.code == fl.EXIT_MOCAP_LOST and "rigid body 'pad' not in the stream" in str(exc.value)
