@@ -32,6 +32,7 @@ bench: setup
 	$(BIN)/python benchmarks/bench_eval.py
 	$(BIN)/python benchmarks/bench_inference.py
 	$(BIN)/python benchmarks/bench_fly.py
+	$(BIN)/python benchmarks/bench_mocap.py
 
 # The main job on the bundled defaults: bundled agent and baseline over all eight scenarios, then the report.
 DEMO_EPISODES ?= 100
