@@ -23,10 +23,13 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("train_run", type=Path)
     ap.add_argument("--episodes", type=int, default=500)
+    ap.add_argument("--actor", default="best", help="which actor of the run: best, final, or actors/step_N")
+    ap.add_argument("--selection", default="best mean success on the training-time evaluation "
+                    "(LMPL, CMPL, CTL, LMPL-WD-8500; 40 episodes each, seed 1000)", help="how the actor was chosen")
     ap.add_argument("--out", type=Path, default=Path("runs/bundle"))
     args = ap.parse_args()
     BUNDLED_POLICY.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(args.train_run / "best.safetensors", BUNDLED_POLICY)
+    shutil.copyfile(args.train_run / f"{args.actor}.safetensors", BUNDLED_POLICY)
     actor = MlpActor.load(BUNDLED_POLICY)
     profiles = [load_profile(p) for p in resolve_scenarios("all")]
     agent = run_suite(profiles, lambda prof: (lambda n, dt: PolicyController(actor, actor.action_scale_m)), "eval",
@@ -58,11 +61,12 @@ if __name__ == "__main__":
 | wall time at this checkpoint | {card.get('wall_s', 0) / 60:.1f} min (run total {total_min:.1f} min) |
 | machine | {train.get('machine', platform.platform())}, 2 CPU cores, torch 1 thread |
 | policy rate | {actor.policy_hz} Hz, action scale {actor.action_scale_m} m |
-| selection | best mean success on the training-time evaluation (LMPL, CMPL, CTL, LMPL-WD-8500; seed 1000) |
+| actor | `{args.actor}.safetensors` of the run |
+| selection | {args.selection} |
 
 ## Evaluation ({args.episodes} episodes per scenario, seed 1, realism on)
 
-`python scripts/bundle_policy.py {args.train_run} --episodes {args.episodes}`
+`python scripts/bundle_policy.py {args.train_run} --actor {args.actor} --episodes {args.episodes}`
 (`tornado eval --scenario all --episodes {args.episodes}` gives the agent's half):
 
 | scenario | agent success (95 % CI) | agent precision cm | EKF+PID success | EKF+PID precision cm |

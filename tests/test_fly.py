@@ -94,7 +94,7 @@ def test_mocap_dropout_holds_then_lands(actor, tmp_path):
     assert log.exit_code == fl.EXIT_MOCAP_LOST
     t_hold = next(t for t, w in log.events if w.startswith("hold"))
     t_land = next(t for t, w in log.events if w.startswith("land"))
-    assert 0.5 <= t_land - t_hold < 0.5 + 0.05
+    assert 0.49 <= t_land - t_hold < 0.5 + 0.05  # hold_before_land_s, to the loop period
     assert events(log)[-1] == "landed, motors off"
 
 

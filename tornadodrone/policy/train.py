@@ -247,7 +247,8 @@ def train(
     if remaining:
         model.learn(remaining, callback=_TrainCallback(run), reset_num_timesteps=not resume)
     run.report(model)
-    run.evaluate(model)
+    if run.last_eval != model.num_timesteps:
+        run.evaluate(model)
     run.checkpoint(model)
     card = {"steps": model.num_timesteps, "wall_s": round(run.wall_s, 1), "seed": profile.seed,
             "machine": platform.platform(), "eval_success": run.eval_success}  # fmt: skip
