@@ -17,7 +17,7 @@ import pybullet as pb
 
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env import physics
-from tornadodrone.env.world import Crash, Status, World
+from tornadodrone.env.world import Crash, Status, World, rot_to_quat
 from tornadodrone.profiles import EnvConfig
 
 _URDF = str(files("tornadodrone.env") / "assets" / "cf2x.urdf")
@@ -73,7 +73,7 @@ class BulletWorld(World):
             self._place_pad(i)
 
     def _place_pad(self, i: int) -> None:
-        quat = _rot_to_quat(self.pad.rot[i])
+        quat = rot_to_quat(self.pad.rot[i])
         pb.resetBasePositionAndOrientation(self.pads[i], self.pad.pos[i], quat, physicsClientId=self.client)
 
     def reset(self, mask: np.ndarray | None = None, seeds: np.ndarray | None = None) -> None:
@@ -194,11 +194,3 @@ class BulletWorld(World):
         if st == Status.CRASHED:
             self.motors_on[i] = False
         self.status[i] = st
-
-
-def _rot_to_quat(R: np.ndarray) -> list[float]:
-    """Scalar-last quaternion of a rotation matrix (3, 3)."""
-    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    if w < 1e-6:
-        return [1.0, 0.0, 0.0, 0.0]
-    return [(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w]

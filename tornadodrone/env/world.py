@@ -47,6 +47,14 @@ def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=1)
 
 
+def rot_to_quat(R: np.ndarray) -> np.ndarray:
+    """Scalar-last unit quaternion [qx, qy, qz, qw] of a rotation matrix (3, 3) with trace > -1."""
+    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
+    if w < 1e-6:
+        return np.array([1.0, 0.0, 0.0, 0.0])  # a half turn; the pads never tilt that far
+    return np.array([(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w])
+
+
 class World:
     """N drones landing on N moving pads, stepped together.
 

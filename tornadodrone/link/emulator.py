@@ -13,7 +13,6 @@ Faults to inject (:class:`Faults`): go silent, close the port, low battery, drop
 
 from __future__ import annotations
 
-import math
 import socket
 import struct
 import threading
@@ -23,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tornadodrone.env import crazyflie as cf
-from tornadodrone.env.world import World, quat_to_rpy
+from tornadodrone.env.world import World, quat_to_rpy, rot_to_quat
 from tornadodrone.link import crtp
 from tornadodrone.profiles import EnvConfig
 
@@ -353,10 +352,5 @@ class CrazyflieEmulator:
         """Drone position, drone quaternion [x, y, z, w], pad-top position, pad quaternion (true state)."""
         with self.lock:
             w = self.world
-            pad_quat = _rot_to_quat(w.pad.rot[0])
+            pad_quat = rot_to_quat(w.pad.rot[0])
             return w.pos[0].copy(), w.quat[0].copy(), w.pad.pos[0].copy(), pad_quat
-
-
-def _rot_to_quat(R: np.ndarray) -> np.ndarray:
-    w = math.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    return np.array([(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w])

@@ -127,15 +127,6 @@ class FlightLog:
         (folder / "run.json").write_text(json.dumps(meta, indent=2))
 
 
-def _quat_to_euler(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([
-        math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-        math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
-        math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
-    ])  # fmt: skip
-
-
 class Flight:
     """One flight of ``actor`` with ``cfg`` over an open link to ``uri`` (see module docstring)."""
 
