@@ -27,7 +27,7 @@ test: setup vrpn
 lint: setup
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
 
-bench: setup
+bench: setup vrpn
 	$(BIN)/python benchmarks/bench_world.py
 	$(BIN)/python benchmarks/bench_eval.py
 	$(BIN)/python benchmarks/bench_inference.py
