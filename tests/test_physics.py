@@ -196,3 +196,23 @@ def test_rebinding_a_world_array_reaches_the_kernel(cfg):
     w.vel = np.array([[1.0, 0.0, 0.0]])  # rebound, not written into
     w.step_rpm(np.full((1, 4), cf.HOVER_RPM), n_substeps=24)
     assert w.pos[0, 0] == pytest.approx(0.1, abs=2e-3)
+
+
+def test_the_parallel_kernel_leaves_torchs_thread_count_alone():
+    """numba's OpenMP layer, once launched, reset torch's threads to every core (issue 13: 10x slower sweeps)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import torch; torch.set_num_threads(1)\n"
+        "import numpy as np\n"
+        "from tornadodrone.env import physics\n"
+        "from tornadodrone.env.world import World\n"
+        "from tornadodrone.profiles import EnvConfig\n"
+        "w = World(EnvConfig(), n=physics.PARALLEL_MIN_DRONES + 4)\n"
+        "w.reset(seeds=np.arange(w.n, dtype=np.uint64))\n"
+        "w.step(w.pos.copy())\n"
+        "import numba; print(numba.threading_layer(), torch.get_num_threads())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["workqueue", "1"], out

@@ -13,6 +13,7 @@ drones is compiled (and split over threads for large ``n``); there is no per-dro
 from __future__ import annotations
 
 import math
+import os
 
 import numba
 import numpy as np
@@ -209,8 +210,9 @@ def step_drones(
     LA, LP = _leaves(arrays), _leaves(params)
     n = arrays.state.pos.shape[0]
     n_ticks = np.full(n, n_substeps, dtype=np.int64) if np.ndim(n_substeps) == 0 else n_substeps
-    n_threads = numba.get_num_threads()
-    if n < PARALLEL_MIN_DRONES or n_threads < 2:
+    # Small batches never start numba's threads (get_num_threads launches them).
+    n_threads = 1 if n < PARALLEL_MIN_DRONES else numba.get_num_threads()
+    if n_threads < 2:
         _advance(0, n, n_ticks, controller_id, LA, LP)
         return
     _parallel_advance(4 * n_threads, n, n_ticks, controller_id, LA, LP)
@@ -218,6 +220,11 @@ def step_drones(
 
 # The parameter leaves (LP) are ~140 floats; parfors unpack tuples only up to this size (default 100).
 numba.config.PARFOR_MAX_TUPLE_SIZE = max(numba.config.PARFOR_MAX_TUPLE_SIZE, 512)
+# numba's OpenMP layer shares libgomp with torch, and launching it sets the process's OpenMP
+# thread count back to every core: torch.set_num_threads(1) was undone, and two trainings on
+# two cores ran 10x slower (issue 13). numba's own workqueue layer leaves torch's count alone.
+if os.environ.get("NUMBA_THREADING_LAYER") is None:
+    numba.config.THREADING_LAYER = "workqueue"
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
