@@ -92,6 +92,9 @@ class PadConfig(_Strict):
     linear_away_s: Duration = Field(
         0.0, description="linear pads first run straight away from the drone's start this long; 0 = off"
     )
+    linear_away_prob: float = Field(
+        1.0, ge=0, le=1, description="share of linear episodes that run away first (training mixes chases in)"
+    )
     vertical_speed_mps: tuple[Speed, Speed] = Field((0.05, 0.15), description="complex motion: z velocity amplitude")
     period_s: tuple[Duration, Duration] = Field((3.0, 8.0), description="complex motion: periods of the sinusoids")
     tilt_max_deg: float = Field(0.0, ge=0, lt=45, description="complex motion: roll/pitch amplitude of the pad")
@@ -204,8 +207,15 @@ class RewardConfig(_Strict):
     time_penalty: float = Field(0.0, ge=0, le=MAX_REWARD, description="per-step cost inside the tanh")
     success_bonus: RewardConst = Field(50.0, description="terminal reward on a successful landing")
     precision_weight: float = Field(
-        0.0, ge=0, le=1, description="success reward shrinks by this fraction at an offset of half the pad side"
+        0.0, ge=0, le=1, description="success reward shrinks by this fraction at an offset of precision_scale_m"
     )
+    precision_scale_m: float | None = Field(
+        None, gt=0, le=MAX_DISTANCE_M, description="offset where the precision term is full; unset: half the pad side"
+    )
+    centring_k: RewardConst = Field(
+        0.0, description="per-step cost per m of horizontal offset while within centring_height_m above the pad top"
+    )
+    centring_height_m: float = Field(0.3, gt=0, le=MAX_DISTANCE_M, description="where the centring cost applies")
     crash_penalty: RewardConst = Field(-50.0, description="terminal reward on a crash (worse than any run of steps)")
 
 
@@ -245,6 +255,23 @@ class RealismConfig(_Strict):
 
 
 Controller = Literal["dsl", "crazyflie-pid"]
+ActionMode = Literal["offset", "residual"]
+
+
+class GuidanceConfig(_Strict):
+    """The guidance law a ``residual`` action is added to: the baseline's, fed by the observation.
+
+    Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
+    within ``descend_radius_m``; push down below ``final_height_m``; step at most ``max_step_m``.
+    The defaults are the baseline's constants tuned for crazyflie-pid (``baseline.crazyflie_pid``).
+    """
+
+    lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
+    max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone")
+    approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
+    descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
+    descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
+    final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
 # Each controller's physics rate and rotor lag when a profile leaves them unset. The DSL PID runs
 # at gym-pybullet-drones' cf2x rate with today's instant rotors; the firmware PID at its stabilizer's
 # 1 kHz tick (stabilizer_types.h RATE_MAIN_LOOP) with the rotor lag of utiasDSL/drone-models
@@ -272,8 +299,14 @@ class EnvConfig(_Strict):
     )
     episode_s: float = Field(20.0, gt=0, le=MAX_DURATION_S, description="episode length (0-3600 s)")
     action_scale_m: float = Field(
-        0.1, gt=0, le=1, description="target = position + action_scale_m * action; 0 < scale <= 1 m"
+        0.1, gt=0, le=1, description="[m] target offset per unit action (0 < scale <= 1 m); see action_mode"
     )
+    action_mode: ActionMode = Field(
+        "offset",
+        description="offset: target = measured position + scale * action | residual: target = the guidance "
+        "law's target (env.guidance) + scale * action",
+    )
+    guidance: GuidanceConfig = GuidanceConfig()
     arena_m: tuple[float, float, float] = Field(
         (3.0, 3.0, 3.0), description="|x|, |y| and z bounds, each 0-100 m"
     )
@@ -368,6 +401,9 @@ class TrainConfig(_Strict):
     policy_delay: StrictInt = Field(2, gt=0, le=1000)
     action_noise: float = Field(0.1, ge=0, le=10, description="sigma of Gaussian exploration noise")
     fused_adam: bool = Field(True, description="torch's fused Adam (~20 % faster updates on CPU)")
+    zero_init_actor: bool = Field(
+        False, description="start the actor at action 0 (last layer zeroed): in residual mode, the guidance law"
+    )
     torch_threads: StrictInt = Field(1, gt=0, le=1024, description="1 keeps the other core for the env and evaluation")
     eval_every_steps: StrictInt = Field(50_000, gt=0, le=MAX_TRAIN_STEPS)
     eval_episodes: StrictInt = Field(40, gt=0, le=MAX_EPISODES)

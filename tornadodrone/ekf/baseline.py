@@ -2,11 +2,13 @@
 
 Per drone, a filterpy ``KalmanFilter`` with the paper's constant-velocity model (state
 ``[x, y, z, vx, vy, vz]``, ``A`` with the real policy period ``dt``, ``H`` picking position)
-tracks the pad from noisy mocap. The same onboard PID the agent drives then flies the drone:
-over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m``; once the
-horizontal error is under ``descend_radius_m`` it descends, and below ``final_height_m`` it
+tracks the pad from noisy mocap. The same onboard PID the agent drives then flies the drone,
+steered by the guidance law :func:`tornadodrone.env.action.guidance_target` on the filtered
+pad: over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m``; once
+the horizontal error is under ``descend_radius_m`` it descends, and below ``final_height_m`` it
 pushes down onto the pad. Targets are kept within ``max_step_m`` of the drone so the PID never
-tilts past its sane range. The model is linear, so the "EKF" is the plain Kalman filter.
+tilts past its sane range. (A ``residual`` agent adds its action to the same law.) The
+model is linear, so the "EKF" is the plain Kalman filter.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
+from tornadodrone.env.action import guidance_target
 from tornadodrone.env.observation import Measurement
 from tornadodrone.profiles import BaselineConfig
 
@@ -60,14 +63,4 @@ class EkfPidBaseline:
             kf.predict()
             kf.update(m.pad_pos[i])
             self.pad_estimate[i] = kf.x
-        pad = self.pad_estimate[:, :3] + cfg.lookahead_s * self.pad_estimate[:, 3:]
-        err_xy = pad[:, :2] - m.drone_pos[:, :2]
-        dist_xy = np.linalg.norm(err_xy, axis=1)
-        height = m.drone_pos[:, 2] - self.pad_estimate[:, 2]
-        pad_z = self.pad_estimate[:, 2]
-        descend_z = np.where(height < cfg.final_height_m, pad_z - 0.05, m.drone_pos[:, 2] - cfg.descend_step_m)
-        z = np.where(dist_xy < cfg.descend_radius_m, descend_z, pad_z + cfg.approach_height_m)
-        target = np.column_stack([pad[:, :2], z])
-        step = target - m.drone_pos
-        norm = np.linalg.norm(step, axis=1, keepdims=True)
-        return m.drone_pos + step * np.minimum(1.0, cfg.max_step_m / np.maximum(norm, 1e-9))
+        return guidance_target(m.drone_pos, self.pad_estimate[:, :3], self.pad_estimate[:, 3:], cfg)

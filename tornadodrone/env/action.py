@@ -1,16 +1,76 @@
 """The agent's action contract, in one place: an action in [-1, 1]^3 moves the PID's target.
 
-``target = position + action_scale_m * clip(action, -1, 1)``: the target is the measured
-drone position [m, world] moved by at most ``action_scale_m`` per axis, held for one policy
-step. The training envs, evaluation and flight all map actions through :func:`action_target`.
+Two modes (``EnvConfig.action_mode``; an actor file records its own):
+
+* ``offset`` (the paper's): ``target = position + action_scale_m * clip(action, -1, 1)``, the
+  measured drone position [m, world] moved by at most ``action_scale_m`` per axis;
+* ``residual``: ``target = guidance + action_scale_m * clip(action, -1, 1)``, where ``guidance``
+  is the baseline's guidance law (:func:`guidance_target`) applied to what the observation
+  already holds: the measured pad position and the pad-velocity estimate. Action 0 flies the
+  guidance law; the agent learns the correction.
+
+The target is held for one policy step. The training envs, evaluation and flight all map
+actions through :func:`action_target`.
 """
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
+# Rows of the observation's raw components (env.observation's table) the residual mode reads.
+_VEL, _PAD_REL_POS, _PAD_REL_VEL = slice(3, 6), slice(9, 12), slice(12, 15)
 
-def action_target(pos_m: np.ndarray, action: np.ndarray, action_scale_m: float) -> np.ndarray:
+
+class GuidanceConstants(Protocol):
+    """What :func:`guidance_target` reads: ``GuidanceConfig`` and ``BaselineConfig`` both have it."""
+
+    lookahead_s: float
+    max_step_m: float
+    approach_height_m: float
+    descend_radius_m: float
+    descend_step_m: float
+    final_height_m: float
+
+
+def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps: np.ndarray,
+                    g: GuidanceConstants) -> np.ndarray:  # fmt: skip
+    """The baseline's guidance law: where to put the PID target, given an estimate of the pad.
+
+    Over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m`` above it;
+    within ``descend_radius_m`` horizontally, ``descend_step_m`` below the drone, and below
+    ``final_height_m`` 5 cm under the pad top. The step from the drone is capped at ``max_step_m``.
+
+    Args:
+        drone_pos_m: (n, 3) [m, world] measured drone position.
+        pad_pos_m: (n, 3) [m, world] estimated pad-top centre.
+        pad_vel_mps: (n, 3) [m/s, world] estimated pad velocity.
+        g: the law's constants.
+
+    Returns:
+        (n, 3) [m, world] target positions.
+    """
+    pad = pad_pos_m + g.lookahead_s * pad_vel_mps
+    dist_xy = np.linalg.norm(pad[:, :2] - drone_pos_m[:, :2], axis=1)
+    height = drone_pos_m[:, 2] - pad_pos_m[:, 2]
+    pad_z = pad_pos_m[:, 2]
+    descend_z = np.where(height < g.final_height_m, pad_z - 0.05, drone_pos_m[:, 2] - g.descend_step_m)
+    z = np.where(dist_xy < g.descend_radius_m, descend_z, pad_z + g.approach_height_m)
+    target = np.column_stack([pad[:, :2], z])
+    step = target - drone_pos_m
+    norm = np.linalg.norm(step, axis=1, keepdims=True)
+    return drone_pos_m + step * np.minimum(1.0, g.max_step_m / np.maximum(norm, 1e-9))
+
+
+def action_target(
+    pos_m: np.ndarray,
+    action: np.ndarray,
+    action_scale_m: float,
+    mode: str = "offset",
+    raw_obs: np.ndarray | None = None,
+    guidance: GuidanceConstants | None = None,
+) -> np.ndarray:
     """PID target positions for ``action``.
 
     Args:
@@ -18,8 +78,22 @@ def action_target(pos_m: np.ndarray, action: np.ndarray, action_scale_m: float) 
         action: same shape, the agent's action; clipped to [-1, 1] (its dtype is kept, so a
             float32 action is scaled in float32 as the actor produced it).
         action_scale_m: [m] the largest target offset per axis.
+        mode: ``offset`` or ``residual`` (module docstring).
+        raw_obs: (n, 15) or (15,) the observation's components in SI units; ``residual`` only.
+        guidance: the guidance law's constants; ``residual`` only.
 
     Returns:
         (n, 3) or (3,) [m, world] target positions.
     """
-    return pos_m + action_scale_m * np.clip(action, -1.0, 1.0)
+    offset = action_scale_m * np.clip(action, -1.0, 1.0)
+    if mode == "offset":
+        return pos_m + offset
+    if mode != "residual":
+        raise ValueError(f"action mode {mode!r}: expected offset or residual")
+    if raw_obs is None or guidance is None:
+        raise ValueError("the residual action mode needs the raw observation and the guidance constants")
+    pos2, raw2 = np.atleast_2d(pos_m), np.atleast_2d(raw_obs)
+    pad_pos = pos2 + raw2[:, _PAD_REL_POS]
+    pad_vel = raw2[:, _PAD_REL_VEL] + raw2[:, _VEL]
+    base = guidance_target(pos2, pad_pos, pad_vel, guidance)
+    return base.reshape(np.shape(pos_m)) + offset

@@ -42,12 +42,14 @@ class TornadoLandingEnv(gym.Env):
 
     | index | name | min | max | unit |
     |---|---|---|---|---|
-    | 0 | x offset of the PID target from the measured drone position | -1 | 1 | ``action_scale_m`` m |
+    | 0 | x offset of the PID target from its base point | -1 | 1 | ``action_scale_m`` m |
     | 1 | y offset | -1 | 1 | ``action_scale_m`` m |
     | 2 | z offset | -1 | 1 | ``action_scale_m`` m |
 
-    The target ``position + action_scale_m * action`` [m, world] (:func:`~tornadodrone.env.action.action_target`)
-    is held for one policy step
+    The base point is the measured drone position (``action_mode: offset``, the paper's) or the
+    guidance law's target from the observed pad (``residual``); the target ``base +
+    action_scale_m * action`` [m, world] (:func:`~tornadodrone.env.action.action_target`) is held
+    for one policy step
     (``physics_hz / policy_hz`` physics steps, 8 at 240/30 Hz).
 
     ## Observation space: ``Box(-1, 1, (15,), float32)``
@@ -116,7 +118,8 @@ class TornadoLandingEnv(gym.Env):
     def step(self, action):
         w = self.world
         a = np.asarray(action, dtype=np.float64).reshape(1, 3)
-        w.step(action_target(self._meas.drone_pos, a, self.cfg.action_scale_m))  # from the measured position, as flown
+        c = self.cfg  # from the measured position and observation, as flown
+        w.step(action_target(self._meas.drone_pos, a, c.action_scale_m, c.action_mode, self._meas.raw_obs, c.guidance))
         reward = float(landing_reward(w, self._prev_d, self.cfg.reward)[0])
         self._prev_d = pad_distance(w)
         terminated = bool(w.done[0])

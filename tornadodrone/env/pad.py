@@ -1,7 +1,7 @@
 """Landing-pad motion: static, linear with sudden turns, curved with shifts, complex 3-D.
 
 A linear pad may first run straight away from the drone's start (``linear_away_s``, the chase
-scenarios) before its turns begin.
+scenarios; in a ``linear_away_prob`` share of its episodes) before its turns begin.
 
 The pad's velocity (and tilt) is set once per policy step by :func:`update_pad` and held while
 the physics kernel integrates its position, so a pad path is piecewise linear at the policy
@@ -38,6 +38,7 @@ class PadState:
     turn_rate: np.ndarray = field(init=False)  # (n,) [rad/s] curved motion
     next_change_s: np.ndarray = field(init=False)  # (n,) [s] episode time of the next direction change
     changes: np.ndarray = field(init=False)  # (n,) direction changes so far (random counter)
+    away_s: np.ndarray = field(init=False)  # (n,) [s] a linear pad runs straight away until this episode time
     sine_v: np.ndarray = field(init=False)  # (n, 3, 2) [m/s] complex: velocity amplitudes
     sine_w: np.ndarray = field(init=False)  # (n, 3, 2) [rad/s]
     sine_phase: np.ndarray = field(init=False)  # (n, 3, 2) [rad]
@@ -55,6 +56,7 @@ class PadState:
         self.turn_rate = np.zeros(n)
         self.next_change_s = np.full(n, np.inf)
         self.changes = np.zeros(n, dtype=np.uint64)
+        self.away_s = np.zeros(n)
         self.sine_v = np.zeros((n, 3, _N_SINES))
         self.sine_w = np.ones((n, 3, _N_SINES))
         self.sine_phase = np.zeros((n, 3, _N_SINES))
@@ -79,8 +81,11 @@ def reset_pad(pad: PadState, idx: np.ndarray, seeds: np.ndarray, cfg: PadConfig)
     turn = np.radians(u(6, *cfg.turn_rate_deg_s))
     pad.turn_rate[idx] = np.where(u(7) < 0.5, -turn, turn)
     pad.next_change_s[idx] = u(8, *cfg.segment_s)
+    pad.away_s[idx] = 0.0
     if cfg.linear_away_s > 0:
-        _run_away_from_start(pad, idx, seeds, cfg)
+        runs = np.ones(k, dtype=bool) if cfg.linear_away_prob >= 1 else u(15) < cfg.linear_away_prob
+        pad.away_s[idx] = np.where(runs, cfg.linear_away_s, 0.0)
+        _run_away_from_start(pad, idx, seeds, cfg, runs)
     pad.changes[idx] = 0
     # Complex motion: per axis two sinusoids whose velocity amplitudes sum to a drawn speed.
     total = np.minimum(u(9, *cfg.speed_mps), cfg.max_axis_speed_mps)
@@ -102,15 +107,15 @@ def reset_pad(pad: PadState, idx: np.ndarray, seeds: np.ndarray, cfg: PadConfig)
         pad.tilt_w[idx, axis] = 2 * np.pi / u(42 + axis, *cfg.period_s)
 
 
-def _run_away_from_start(pad: PadState, idx: np.ndarray, seeds: np.ndarray, cfg: PadConfig) -> None:
-    """Linear pads of ``idx`` head straight away from the drone's start for ``cfg.linear_away_s``.
+def _run_away_from_start(pad: PadState, idx: np.ndarray, seeds: np.ndarray, cfg: PadConfig, runs: np.ndarray) -> None:
+    """Linear pads of ``idx`` where ``runs`` head straight away from the drone's start for ``cfg.linear_away_s``.
 
     The drone starts at azimuth ``phi`` about the pad, drawn by :meth:`World.reset` from the
     same episode seed (stream 101), so away from it is ``phi + pi``. The speed is lowered where
     needed so that no velocity component exceeds ``max_axis_speed_mps`` and the later clip
     never bends the straight run.
     """
-    lin = pad.motion[idx] == LINEAR
+    lin = (pad.motion[idx] == LINEAR) & runs
     heading = rng.uniform(seeds, 0, 101, 0.0, 2 * np.pi) + np.pi
     axis_max = np.maximum(np.abs(np.cos(heading)), np.abs(np.sin(heading)))
     speed = np.minimum(pad.speed[idx], cfg.max_axis_speed_mps / axis_max)
@@ -141,7 +146,7 @@ def update_pad(pad: PadState, t_s: np.ndarray, dt_s: float, seeds: np.ndarray, c
     xy = pad.pos[:, :2]
     r = np.linalg.norm(xy, axis=1)
     outward = np.einsum("ij,ij->i", xy, pad.vel[:, :2]) > 0
-    running_away = (m == LINEAR) & (t_s < cfg.linear_away_s)  # no turn back before the run is over
+    running_away = (m == LINEAR) & (t_s < pad.away_s)  # no turn back before the run is over
     escaping = moving & (r > cfg.region_radius_m) & outward & ~running_away
     change = moving & ((t_s >= pad.next_change_s) | escaping)
     if change.any():

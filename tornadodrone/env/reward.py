@@ -10,10 +10,13 @@ training profile). With ``d`` the distance from the drone to the pad-top centre:
   pad's side while below its top), ``unsafe`` flags a drone below the pad top or within
   ``edge_margin_m`` of its edge close above it, and ``Delta = -speed_k * max(0, |v_rel| -
   speed_allow - d)`` penalises drone-vs-pad speed beyond an allowance that grows with distance;
-  ``time_penalty`` (ours) makes hovering above the pad cost something, so landing pays.
+  ``time_penalty`` (ours) makes hovering above the pad cost something, so landing pays;
+  ``centring_k * lateral`` (ours) makes being off-centre cost something while within
+  ``centring_height_m`` above the pad top, so the drone centres before touchdown, not at it.
   We read the paper's ``alpha (d_target - R)`` as progress between steps.
-* terminal steps: ``success_bonus * (1 - precision_weight * min(1, offset / half_side))`` on a
-  landing (ours: the paper scores precision, so the reward does too), ``crash_penalty`` on a crash.
+* terminal steps: ``success_bonus * (1 - precision_weight * min(1, offset / scale))`` on a
+  landing (``scale``: ``precision_scale_m``, unset half the pad side; ours: the paper scores
+  precision, so the reward does too), ``crash_penalty`` on a crash.
 """
 
 from __future__ import annotations
@@ -45,8 +48,12 @@ def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig) -
     v_rel = np.linalg.norm(world.vel - world.pad.vel, axis=1)
     delta = -cfg.speed_k * np.maximum(0.0, v_rel - cfg.speed_allow_mps - d)
     shaped = cfg.alpha * (prev_distance - d) - u_att - u_rep - cfg.beta * unsafe + delta - cfg.time_penalty
+    if cfg.centring_k:
+        close_above = (rel[:, 2] >= 0) & (rel[:, 2] < cfg.centring_height_m)
+        shaped = shaped - cfg.centring_k * np.where(close_above, np.linalg.norm(rel[:, :2], axis=1), 0.0)
     r = np.where(d > cfg.far_m, np.tanh(cfg.gamma), np.tanh(shaped))
-    miss = np.minimum(1.0, world.td_offset / half)  # touchdown offset as a fraction of half the pad side
+    scale = cfg.precision_scale_m or half
+    miss = np.minimum(1.0, world.td_offset / scale)  # touchdown offset as a fraction of the precision scale
     r = np.where(world.status == Status.SUCCESS, cfg.success_bonus * (1 - cfg.precision_weight * miss), r)
     r = np.where(world.status == Status.CRASHED, cfg.crash_penalty, r)
     return r.astype(np.float32)

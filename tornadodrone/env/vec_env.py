@@ -64,7 +64,9 @@ class TornadoVecEnv(VecEnv):
 
     def step_wait(self):
         w = self.world
-        w.step(action_target(self._meas.drone_pos, self._actions, self.cfg.action_scale_m))
+        c = self.cfg
+        w.step(action_target(self._meas.drone_pos, self._actions, c.action_scale_m, c.action_mode, self._meas.raw_obs,
+                             c.guidance))  # fmt: skip
         rewards = landing_reward(w, self._prev_d, self.cfg.reward)
         terminated = w.done.copy()
         truncated = (w.step_k >= self.cfg.max_policy_steps) & ~terminated

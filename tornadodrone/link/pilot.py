@@ -1,7 +1,7 @@
 """The agent as the flight sees it: the observation's components in, a position target out.
 
 The mapping itself is the agent's (:class:`~tornadodrone.policy.agent.Agent`: its observation
-ranges, :func:`~tornadodrone.env.action.action_target` with its action scale, its policy rate);
+ranges, :func:`~tornadodrone.env.action.action_target` with its action scale and mode, its policy rate);
 this module adds what a flight needs on top: limits checked before connecting (an action scale
 above 1 m, the pad size from the training profile) and a NaN target whenever the action is not
 finite, so the supervisor lands instead of sending it.
@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 import yaml
 
-from tornadodrone.env.action import action_target
 from tornadodrone.errors import BadInputError
 from tornadodrone.policy.agent import Agent
 from tornadodrone.profiles import ProfileError, parse_profile
@@ -52,4 +51,4 @@ class FlightPilot:
         """
         action = np.asarray(self.agent.act(self.agent.observe(raw_obs)), float)
         action = np.where(np.isfinite(action), action, np.nan)  # inf would clip to a finite target: refuse it
-        return action_target(drone_pos_m, action, self.agent.action_scale_m)
+        return self.agent.action_target(drone_pos_m, action, raw_obs)

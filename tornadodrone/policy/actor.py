@@ -116,7 +116,7 @@ MAX_DIM = 4096  # observation, action and hidden widths
 MAX_LAYERS = 16
 MAX_ABS_WEIGHT = 1e6  # trained weights are O(10); far larger ones overflow float32 activations
 _SHORT_META = ("format", "obs_dim", "act_dim", "action_scale_m", "policy_hz")
-_MAX_META_CHARS = {"profile": 1 << 20, "card": 1 << 16}  # every other value: 64 characters
+_MAX_META_CHARS = {"profile": 1 << 20, "card": 1 << 16, "guidance": 1 << 12}  # every other value: 64 characters
 
 
 def _read_safetensors(raw: bytes) -> tuple[dict[str, np.ndarray], dict[str, str]]:

@@ -12,16 +12,20 @@ What the actor file must carry (metadata, strings; :func:`training_meta` writes 
 | key | meaning |
 |---|---|
 | ``action_scale_m`` | [m] target offset per unit action, > 0 |
+| ``action_mode`` | ``offset`` or ``residual`` (:mod:`tornadodrone.env.action`); absent: ``offset`` |
+| ``guidance`` | JSON of the ``GuidanceConfig`` a ``residual`` action is added to |
 | ``policy_hz`` | [Hz] the rate the actor acts at |
 | ``profile`` | YAML of the training profile; its ``env.observation`` ranges normalise the observation |
 | ``observation_layout`` | ``env.observation.OBS_LAYOUT`` it was trained on (see below) |
 
-Files of format ``tornadodrone-actor/1`` written before ``observation_layout`` existed (the
-bundled agent among them) have ``obs_dim`` 15, and the only layout there was: ``OBS_LAYOUT``.
+Files of format ``tornadodrone-actor/1`` written before ``observation_layout`` existed have
+``obs_dim`` 15, and the only layout there was: ``OBS_LAYOUT``. Files written before
+``action_mode`` existed act in the only mode there was: ``offset``.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -33,7 +37,7 @@ from pydantic import ValidationError
 from tornadodrone.env.action import action_target
 from tornadodrone.env.observation import OBS_DIM, OBS_LAYOUT, Measurement, normalise
 from tornadodrone.policy.actor import MlpActor, PolicyError
-from tornadodrone.profiles import ObservationConfig, Profile
+from tornadodrone.profiles import GuidanceConfig, ObservationConfig, Profile
 
 ACT_DIM = 3
 
@@ -44,6 +48,8 @@ def training_meta(profile: Profile) -> dict[str, str]:
         "obs_dim": str(OBS_DIM),
         "act_dim": str(ACT_DIM),
         "action_scale_m": str(profile.env.action_scale_m),
+        "action_mode": profile.env.action_mode,
+        "guidance": json.dumps(profile.env.guidance.model_dump(mode="json")),
         "policy_hz": str(profile.env.policy_hz),
         "observation_layout": OBS_LAYOUT,
         "profile": yaml.safe_dump(profile.model_dump(mode="json"), sort_keys=False),
@@ -74,6 +80,22 @@ def _observation(meta: dict[str, str], source: str) -> ObservationConfig:
         raise PolicyError(f"{source}: metadata profile env.observation: {exc.errors()[0]['msg']}") from None
 
 
+def _action(meta: dict[str, str], source: str) -> tuple[str, GuidanceConfig]:
+    mode = meta.get("action_mode", "offset")
+    if mode not in ("offset", "residual"):
+        raise PolicyError(f"{source}: metadata action_mode {mode[:40]!r} is not offset or residual")
+    if mode == "offset" and "guidance" not in meta:
+        return mode, GuidanceConfig()  # unused by offset actions
+    if "guidance" not in meta:
+        raise PolicyError(f"{source}: metadata lacks guidance (the law its residual actions are added to)")
+    try:
+        return mode, GuidanceConfig.model_validate(json.loads(meta["guidance"]))
+    except json.JSONDecodeError:
+        raise PolicyError(f"{source}: metadata guidance is not JSON") from None
+    except ValidationError as exc:
+        raise PolicyError(f"{source}: metadata guidance: {exc.errors()[0]['msg']}") from None
+
+
 class Agent:
     """The trained agent; a ``Controller`` for :func:`tornadodrone.evaluation.runner.run_scenario`.
 
@@ -84,6 +106,8 @@ class Agent:
         policy_hz: [Hz] the rate it acts at.
         observation: the clip ranges its observation is normalised with.
         observation_layout: the observation layout it was trained on.
+        action_mode: ``offset`` or ``residual``.
+        guidance: the guidance law a ``residual`` action is added to.
     """
 
     name = "agent"
@@ -96,10 +120,13 @@ class Agent:
         policy_hz: int,
         observation: ObservationConfig,
         observation_layout: str = OBS_LAYOUT,
+        action_mode: str = "offset",
+        guidance: GuidanceConfig | None = None,
     ) -> None:
         self.actor, self.source = actor, source
         self.action_scale_m, self.policy_hz = float(action_scale_m), int(policy_hz)
         self.observation, self.observation_layout = observation, observation_layout
+        self.action_mode, self.guidance = action_mode, guidance or GuidanceConfig()
 
     @classmethod
     def from_actor(cls, actor: MlpActor, source: str = "<actor>") -> Agent:
@@ -112,7 +139,8 @@ class Agent:
             raise PolicyError(f"{source}: metadata lacks observation_layout")
         scale = _number(meta, "action_scale_m", source, float)
         hz = _number(meta, "policy_hz", source, int)
-        return cls(actor, source, scale, hz, _observation(meta, source), layout)
+        mode, guidance = _action(meta, source)
+        return cls(actor, source, scale, hz, _observation(meta, source), layout, mode, guidance)
 
     @classmethod
     def load(cls, path: str | Path) -> Agent:
@@ -137,12 +165,14 @@ class Agent:
         The run folder saves this profile, so it records what actually flew.
         """
         self.check(profile)
-        env = profile.env.model_copy(update={"action_scale_m": self.action_scale_m, "observation": self.observation})
+        env = profile.env.model_copy(update={"action_scale_m": self.action_scale_m, "observation": self.observation,
+                                             "action_mode": self.action_mode, "guidance": self.guidance})  # fmt: skip
         return profile.model_copy(update={"env": env})
 
     def describe(self) -> dict:
         """What this controller flies with (``run.json``'s ``controller_config``)."""
         return {"name": self.name, "policy": self.source, "action_scale_m": self.action_scale_m,
+                "action_mode": self.action_mode, "guidance": self.guidance.model_dump(mode="json"),
                 "policy_hz": self.policy_hz, "observation_layout": self.observation_layout,
                 "observation": self.observation.model_dump(mode="json")}  # fmt: skip
 
@@ -155,9 +185,13 @@ class Agent:
         """Normalised observation (n, 15) -> action (n, 3) in [-1, 1]."""
         return self.actor.act(obs)
 
+    def action_target(self, pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray) -> np.ndarray:
+        """PID targets (n, 3) or (3,) [m, world] for ``action``, in this agent's action mode."""
+        return action_target(pos_m, action, self.action_scale_m, self.action_mode, raw_obs, self.guidance)
+
     def target(self, pos_m: np.ndarray, raw_obs: np.ndarray) -> np.ndarray:
         """PID targets (n, 3) or (3,) [m, world] from the measured position and the raw observation."""
-        return action_target(pos_m, self.act(self.observe(raw_obs)), self.action_scale_m)
+        return self.action_target(pos_m, self.act(self.observe(raw_obs)), raw_obs)
 
     # ------------------------------------------------------------------ Controller protocol
     def reset(self, mask: np.ndarray, m: Measurement) -> None:

@@ -105,6 +105,12 @@ def build_model(profile: Profile, env: VecEnv, seed: int, tb_dir: Path | None) -
         seed=seed,
         device="cpu",
     )
+    if tc.zero_init_actor:  # action 0 from the first step: a residual agent starts as its guidance law
+        with torch.no_grad():
+            for actor in (model.actor, model.actor_target):
+                last = [m for m in actor.mu if isinstance(m, torch.nn.Linear)][-1]
+                last.weight.zero_()
+                last.bias.zero_()
     if tb_dir is not None:
         model.set_logger(configure(str(tb_dir), ["tensorboard"]))
     return model

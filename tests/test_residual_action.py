@@ -1,0 +1,184 @@
+"""The residual action mode: action 0 flies the baseline's guidance law; the actor file says so."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tornadodrone.ekf.baseline import EkfPidBaseline
+from tornadodrone.env.action import action_target, guidance_target
+from tornadodrone.env.observation import measure
+from tornadodrone.env.pad import LINEAR, PadState, reset_pad
+from tornadodrone.env.reward import landing_reward
+from tornadodrone.env.world import World
+from tornadodrone.evaluation.runner import run_scenario
+from tornadodrone.link.pilot import FlightPilot
+from tornadodrone.policy import Agent, PolicyError
+from tornadodrone.policy.actor import MlpActor
+from tornadodrone.policy.agent import training_meta
+from tornadodrone.profiles import (
+    EnvConfig,
+    GuidanceConfig,
+    PadConfig,
+    Profile,
+    RewardConfig,
+    load_profile,
+    resolve_scenarios,
+)
+
+
+def zero_actor(profile: Profile) -> MlpActor:
+    """An actor whose every action is 0 (its last layer zeroed, as ``zero_init_actor`` starts)."""
+    rng = np.random.default_rng(0)
+    return MlpActor([(rng.normal(size=(8, 15)), rng.normal(size=8)), (np.zeros((3, 8)), np.zeros(3))],
+                    training_meta(profile))  # fmt: skip
+
+
+def residual_profile(**guidance) -> Profile:
+    return Profile(env=EnvConfig(controller="crazyflie-pid", action_mode="residual", action_scale_m=0.15,
+                                 guidance=GuidanceConfig(**guidance)))  # fmt: skip
+
+
+def test_guidance_law_descends_only_over_the_pad_and_caps_its_step():
+    g = GuidanceConfig(lookahead_s=0.5, max_step_m=0.3, approach_height_m=0.35, descend_radius_m=0.2,
+                       descend_step_m=0.15, final_height_m=0.08)  # fmt: skip
+    drone = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.9], [0.0, 0.0, 0.55]])
+    pad = np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5], [0.0, 0.0, 0.5]])
+    vel = np.array([[0.2, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    t = guidance_target(drone, pad, vel, g)
+    # over the pad (within 0.2 m of its predicted 0.1 m ahead): descend 0.15 m, aim ahead
+    np.testing.assert_allclose(t[0], [0.1, 0.0, 0.85])
+    # 1 m off: climb towards approach height, the step capped at 0.3 m
+    assert np.linalg.norm(t[1] - drone[1]) == pytest.approx(0.3)
+    assert t[1, 0] < 1.0
+    # 5 cm above the top: push 5 cm under it
+    np.testing.assert_allclose(t[2], [0.0, 0.0, 0.45])
+
+
+def test_residual_target_is_the_guidance_target_plus_the_scaled_action():
+    prof = load_profile(resolve_scenarios("lmpl")[0])
+    world = World(prof.env, n=5)
+    world.reset(seeds=np.arange(5, dtype=np.uint64))
+    for _ in range(20):
+        world.step(world.pos.copy())
+    m = measure(world, prof.env.realism)
+    g = GuidanceConfig()
+    pad_vel = m.raw_obs[:, 12:15] + m.raw_obs[:, 3:6]
+    base = guidance_target(m.drone_pos, m.pad_pos, pad_vel, g)
+    action = np.linspace(-2, 2, 15).reshape(5, 3)
+    got = action_target(m.drone_pos, action, 0.15, "residual", m.raw_obs, g)
+    np.testing.assert_allclose(got, base + 0.15 * np.clip(action, -1, 1), atol=1e-12)
+    # one drone, as a flight passes it: (3,) in, (3,) out, the same numbers
+    np.testing.assert_allclose(action_target(m.drone_pos[2], action[2], 0.15, "residual", m.raw_obs[2], g), got[2])
+    with pytest.raises(ValueError, match="raw observation"):
+        action_target(m.drone_pos, action, 0.15, "residual")
+
+
+def test_the_baseline_flies_the_same_guidance_law():
+    prof = load_profile(resolve_scenarios("cmpl")[0])
+    world = World(prof.env, n=3)
+    world.reset(seeds=np.arange(3, dtype=np.uint64))
+    m = measure(world, prof.env.realism)
+    base = EkfPidBaseline(3, 1 / 30, prof.baseline)
+    base.reset(np.ones(3, bool), m)
+    got = base.targets(m)
+    est = base.pad_estimate
+    np.testing.assert_array_equal(got, guidance_target(m.drone_pos, est[:, :3], est[:, 3:], prof.baseline))
+
+
+def test_a_zero_residual_agent_lands_like_the_guidance_law_and_records_its_mode(tmp_path):
+    prof = residual_profile(lookahead_s=0.25)
+    path = tmp_path / "zero.safetensors"
+    zero_actor(prof).save(path)
+    agent = Agent.load(path)
+    assert agent.action_mode == "residual" and agent.guidance.lookahead_s == 0.25
+    scen = load_profile(resolve_scenarios("spl")[0])
+    result = run_scenario(agent.fit(scen), lambda n, dt: agent, episodes=4, seed=3, out_dir=tmp_path / "run")
+    assert result.summary["success_rate"] == 1.0
+    assert result.summary["precision_cm"]["mean"] < 2.0  # the law centres on a static pad
+    flown = load_profile(tmp_path / "run" / "profile.yaml").env
+    assert flown.action_mode == "residual" and flown.guidance.lookahead_s == 0.25
+    run = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert run["controller_config"]["action_mode"] == "residual"
+    # the flight maps the action the same way, one drone at a time
+    world = World(agent.fit(scen).env, n=1)
+    world.reset(seeds=np.array([7], dtype=np.uint64))
+    m = measure(world, scen.env.realism)
+    np.testing.assert_array_equal(FlightPilot(agent).target(m.drone_pos[0], m.raw_obs[0]), agent.targets(m)[0])
+
+
+def test_an_old_actor_file_acts_in_offset_mode(tmp_path):
+    meta = training_meta(Profile())
+    for key in ("action_mode", "guidance"):
+        meta.pop(key)
+    path = tmp_path / "old.safetensors"
+    MlpActor([(np.ones((8, 15)), np.zeros(8)), (np.ones((3, 8)), np.zeros(3))], meta).save(path)
+    assert Agent.load(path).action_mode == "offset"
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"action_mode": "teleport"}, "action_mode"),
+        ({"guidance": "{not json"}, "guidance is not JSON"),
+        ({"guidance": json.dumps({"lookahead_s": -1})}, "guidance"),
+    ],
+)
+def test_a_bad_action_contract_is_refused_in_one_line(tmp_path, change, match):
+    meta = training_meta(residual_profile()) | change
+    path = tmp_path / "bad.safetensors"
+    MlpActor([(np.ones((8, 15)), np.zeros(8)), (np.ones((3, 8)), np.zeros(3))], meta).save(path)
+    with pytest.raises(PolicyError, match=match) as exc:
+        Agent.load(path)
+    assert str(path) in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_residual_actor_without_guidance_is_refused(tmp_path):
+    meta = training_meta(residual_profile())
+    meta.pop("guidance")
+    path = tmp_path / "bad.safetensors"
+    MlpActor([(np.ones((8, 15)), np.zeros(8)), (np.ones((3, 8)), np.zeros(3))], meta).save(path)
+    with pytest.raises(PolicyError, match="lacks guidance"):
+        Agent.load(path)
+
+
+def test_linear_away_prob_mixes_chases_into_linear_episodes():
+    n = 400
+    cfg = PadConfig(motions=["linear"], linear_away_s=3.0, linear_away_prob=0.5)
+    pad = PadState(n)
+    reset_pad(pad, np.arange(n), np.arange(n, dtype=np.uint64) + 11, cfg)
+    runs = pad.away_s == 3.0
+    assert np.all(pad.motion == LINEAR) and set(np.unique(pad.away_s)) == {0.0, 3.0}
+    assert 0.4 < runs.mean() < 0.6
+    assert np.all(pad.next_change_s[runs] >= 3.0)
+    # every linear pad runs away with the default share 1 (the chase scenarios)
+    full = PadState(n)
+    reset_pad(full, np.arange(n), np.arange(n, dtype=np.uint64) + 11, cfg.model_copy(update={"linear_away_prob": 1.0}))
+    assert np.all(full.away_s == 3.0)
+
+
+def test_centring_costs_offset_close_above_the_pad():
+    env = EnvConfig(reward=RewardConfig(centring_k=2.0, centring_height_m=0.3))
+    world = World(env, n=2)
+    world.reset(seeds=np.arange(2, dtype=np.uint64))
+    world.pos[:] = world.pad.pos + np.array([[0.0, 0.0, 0.2], [0.1, 0.0, 0.2]])  # 20 cm above, 0 / 10 cm off
+    world.vel[:] = world.pad.vel
+    d = np.linalg.norm(world.pad.pos - world.pos, axis=1)
+    r = landing_reward(world, d, env.reward)
+    plain = landing_reward(world, d, env.reward.model_copy(update={"centring_k": 0.0}))
+    assert r[0] == pytest.approx(plain[0])
+    assert r[1] < plain[1] - 0.05  # 2.0/m * 0.1 m inside the tanh
+
+
+def test_precision_scale_sets_where_the_success_bonus_bottoms_out():
+    from tornadodrone.env.world import Status
+
+    world = World(EnvConfig(), n=3)
+    world.reset(seeds=np.arange(3, dtype=np.uint64))
+    world.status[:] = Status.SUCCESS
+    world.td_offset[:] = [0.0, 0.05, 0.2]
+    d = np.zeros(3)
+    sharp = landing_reward(world, d, RewardConfig(success_bonus=50, precision_weight=1.0, precision_scale_m=0.1))
+    np.testing.assert_allclose(sharp, [50.0, 25.0, 0.0])
+    half_pad = landing_reward(world, d, RewardConfig(success_bonus=50, precision_weight=1.0))
+    np.testing.assert_allclose(half_pad, [50.0, 40.0, 10.0])  # over half the 0.5 m pad side
