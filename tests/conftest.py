@@ -1,8 +1,14 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from tornadodrone.env.world import World
 from tornadodrone.profiles import EnvConfig
+
+# The first bundled agent (round 1: DSL PID, offset actions of 0.25 m): tests that pin numbers an
+# offset-mode actor produces use it, so that retraining the bundled agent does not move them.
+V1_POLICY = Path(__file__).parent / "data" / "tornado-v1.safetensors"
 
 
 def place(world: World, pos, pad_pos=(2.0, 2.0, 0.5), vel=(0.0, 0.0, 0.0)) -> World:

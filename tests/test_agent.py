@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 import yaml
+from conftest import V1_POLICY
 from typer.testing import CliRunner
 
 from tornadodrone.cli import app
@@ -15,7 +16,7 @@ from tornadodrone.evaluation.runner import run_scenario
 from tornadodrone.policy import BUNDLED_POLICY, Agent, PolicyError
 from tornadodrone.policy.actor import random_actor
 from tornadodrone.policy.agent import training_meta
-from tornadodrone.profiles import EnvConfig, ObservationConfig, Profile, load_profile, resolve_scenarios
+from tornadodrone.profiles import EnvConfig, GuidanceConfig, ObservationConfig, Profile, load_profile, resolve_scenarios
 
 
 def saved_actor(tmp_path, name="a.safetensors", drop=(), obs_dim=15, **env):
@@ -36,20 +37,26 @@ def one_line_error(result) -> str:
 def test_bundled_agent_flies_with_what_it_was_trained_with():
     agent = Agent.load(BUNDLED_POLICY)
     trained = yaml.safe_load(agent.actor.meta["profile"])["env"]
-    assert agent.action_scale_m == 0.25 == trained["action_scale_m"]
+    assert agent.action_scale_m == trained["action_scale_m"] and agent.action_mode == trained["action_mode"]
+    assert agent.guidance == GuidanceConfig(**trained["guidance"])
     assert agent.policy_hz == 30
     assert agent.observation == ObservationConfig(**trained["observation"])
-    assert agent.describe()["action_scale_m"] == 0.25 and agent.describe()["policy"] == str(BUNDLED_POLICY)
+    assert agent.describe()["action_scale_m"] == agent.action_scale_m
+    assert agent.describe()["policy"] == str(BUNDLED_POLICY)
 
 
-def test_agent_targets_are_the_one_action_mapping():
-    agent = Agent.load(BUNDLED_POLICY)
+@pytest.mark.parametrize("policy", ["bundled", "v1"])
+def test_agent_targets_are_the_one_action_mapping(policy):
+    agent = Agent.load(BUNDLED_POLICY if policy == "bundled" else V1_POLICY)
     prof = load_profile(resolve_scenarios("lmpl")[0])
     world = World(prof.env, n=4)
     world.reset(seeds=np.arange(4, dtype=np.uint64))
     m = measure(world, prof.env.realism)
     action = agent.actor.act(normalise(m.raw_obs, agent.observation))
-    np.testing.assert_array_equal(agent.targets(m), m.drone_pos + 0.25 * action)
+    expected = action_target(m.drone_pos, action, agent.action_scale_m, agent.action_mode, m.raw_obs, agent.guidance)
+    np.testing.assert_array_equal(agent.targets(m), expected)
+    if policy == "v1":  # the paper's offset mode
+        np.testing.assert_array_equal(agent.targets(m), m.drone_pos + 0.25 * action)
     np.testing.assert_allclose(action_target(np.zeros(3), np.array([2.0, -3.0, 0.5]), 0.1), [0.1, -0.1, 0.05])
 
 
@@ -108,11 +115,13 @@ def test_eval_run_records_what_flew(tmp_path):
     assert res.exit_code == 0, res.output
     flown = load_profile(out / "spl" / "profile.yaml").env
     agent = Agent.load(BUNDLED_POLICY)
-    assert flown.action_scale_m == 0.25 and flown.observation == agent.observation
+    assert flown.action_scale_m == agent.action_scale_m and flown.observation == agent.observation
+    assert flown.action_mode == agent.action_mode == "residual" and flown.guidance == agent.guidance
     run = json.loads((out / "run.json").read_text())
     assert run["controller"] == "agent" and run["seed"] == 1 and run["episodes"] == {"SPL": 2}
     cc = run["controller_config"]
-    assert cc["action_scale_m"] == 0.25 and cc["policy_hz"] == 30
+    assert cc["action_scale_m"] == agent.action_scale_m and cc["policy_hz"] == 30
+    assert cc["action_mode"] == "residual" and cc["guidance"] == agent.guidance.model_dump(mode="json")
     assert cc["observation"] == agent.observation.model_dump(mode="json")
     assert json.loads((out / "spl" / "summary.json").read_text())["controller_config"] == cc
 

@@ -137,6 +137,15 @@ def agent():
     return Agent.load(BUNDLED_POLICY)
 
 
+@pytest.fixture(scope="module")
+def v1_agent():
+    from conftest import V1_POLICY
+
+    from tornadodrone.policy import Agent
+
+    return Agent.load(V1_POLICY)  # the bundled agent when the reference files were written
+
+
 @pytest.mark.parametrize("controller", ["dsl", "crazyflie-pid"])
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_every_scenario_runs_with_either_controller(scenario, controller, agent):
@@ -159,7 +168,7 @@ def test_every_scenario_runs_with_either_controller(scenario, controller, agent)
     "kind, scenario, reference",
     [("baseline", "lmpl-wd-8500", "baseline_lmpl-wd-8500_seed7.csv"), ("agent", "cmpl", "agent_cmpl_seed7.csv")],
 )
-def test_dsl_without_lag_reproduces_the_episodes_before_the_choice(tmp_path, kind, scenario, reference, agent):
+def test_dsl_without_lag_reproduces_the_episodes_before_the_choice(tmp_path, kind, scenario, reference, v1_agent):
     """The reference files were written by ``tornado baseline|eval --scenario S --episodes 4 --seed 7`` on main
     before the controller choice (DSL PID at 240 Hz, instant rotors, whole substeps), with the realism of
     then: extrapolated latency, true pad velocity, no radio delay, exact drone velocity."""
@@ -171,7 +180,7 @@ def test_dsl_without_lag_reproduces_the_episodes_before_the_choice(tmp_path, kin
     real = prof.env.realism.model_copy(update=old_realism)
     prof = prof.model_copy(update={"env": prof.env.model_copy(update={"realism": real})})
     if kind == "agent":
-        prof, make = agent.fit(prof), (lambda n, dt: agent)
+        prof, make = v1_agent.fit(prof), (lambda n, dt: v1_agent)
     else:
         make = lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)  # noqa: E731
     res = run_scenario(prof, make, episodes=4, seed=7, out_dir=tmp_path / scenario)

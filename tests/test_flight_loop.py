@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import V1_POLICY
 
 from tornadodrone.errors import ExitCode
 from tornadodrone.link.clock import FakeClock
@@ -13,7 +14,7 @@ from tornadodrone.link.flight import FlightError, fly
 from tornadodrone.link.flight_log import FlightLog
 from tornadodrone.link.mocap import MocapFrame
 from tornadodrone.link.pilot import FlightPilot
-from tornadodrone.policy import BUNDLED_POLICY, Agent
+from tornadodrone.policy import Agent
 from tornadodrone.profiles import load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,7 +98,7 @@ class StubActor:
 
 
 def stub_agent(value: float) -> Agent:
-    agent = Agent.load(BUNDLED_POLICY)
+    agent = Agent.load(V1_POLICY)  # offset mode, 0.25 m: the numbers below
     agent.actor = StubActor(agent.actor.meta, value)
     return agent
 

@@ -20,7 +20,9 @@ def test_scenario_gives_the_paper_world_with_the_bundled_action_scale():
     cfg = env.unwrapped.cfg
     assert cfg.pad.motions == ["linear"]
     assert cfg.realism.mocap_noise_m > 0 and cfg.realism.latency_s > 0
-    assert cfg.action_scale_m == Agent.load(BUNDLED_POLICY).action_scale_m == 0.25
+    bundled = Agent.load(BUNDLED_POLICY)
+    assert (cfg.action_scale_m, cfg.action_mode) == (bundled.action_scale_m, bundled.action_mode)
+    assert cfg.observation == bundled.observation
     env.close()
 
 

@@ -334,7 +334,7 @@ def test_eval_with_bad_profile_metadata_is_one_line(tmp_path):
 
 def test_bundled_and_saved_actors_still_load(tmp_path):
     bundled = Agent.load(BUNDLED_POLICY)
-    assert bundled.policy_hz == 30 and bundled.action_scale_m == 0.25
+    assert bundled.policy_hz == 30 and 0 < bundled.action_scale_m <= 1
     path = tmp_path / "r.safetensors"
     random_actor(meta=TRAINED_META).save(path)
     assert Agent.load(path).policy_hz == 30
