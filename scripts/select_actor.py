@@ -1,0 +1,74 @@
+"""Choose among actors on a selection seed: `python scripts/select_actor.py ACTOR... [--episodes 100] [--seed 2000]`.
+
+Every actor flies every scenario of the results table (the eight paper scenarios, ``chase`` and
+``chase-wd-8500``, their own controller: crazyflie-pid) for ``--episodes`` episodes of the
+selection seed, which must be neither the training-time evaluation seed (1000) nor the
+reported seed (1). The chosen actor has the highest mean success, where a success short of the
+best by at most ``--tie-episodes`` episodes over all scenarios counts as tied (one episode in
+1000 is noise, not a better actor); among the tied, the smallest mean touchdown offset wins.
+Prints one line per actor and the choice. Bad input: one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from tornadodrone.errors import BadInputError
+from tornadodrone.evaluation.runner import run_scenario
+from tornadodrone.policy import Agent
+from tornadodrone.policy.train import EVAL_SEED
+from tornadodrone.profiles import load_profile, resolve_profile
+
+TABLE_SCENARIOS = ("spl", "lmpl", "cmpl", "ctl", "spl-wd-4500", "spl-wd-8500", "lmpl-wd-4500", "lmpl-wd-8500",
+                   "chase", "chase-wd-8500")  # fmt: skip
+REPORTED_SEED = 1
+
+
+def score(path: Path, episodes: int, seed: int) -> tuple[float, float, dict[str, tuple[float, float]]]:
+    """(mean success, mean offset cm, per scenario (success, offset cm)) of one actor."""
+    agent = Agent.load(path)
+    per = {}
+    for name in TABLE_SCENARIOS:
+        prof = agent.fit(load_profile(resolve_profile(name, "scenarios")))
+        s = run_scenario(prof, lambda n, dt: agent, episodes, seed).summary
+        per[prof.name] = (s["success_rate"], s["precision_cm"]["mean"])
+    success = float(np.mean([v[0] for v in per.values()]))
+    offset = float(np.nanmean([v[1] for v in per.values()]))
+    return success, offset, per
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("actors", type=Path, nargs="+")
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=2000)
+    ap.add_argument("--tie-episodes", type=int, default=1, help="successes this many episodes apart are tied")
+    args = ap.parse_args(argv)
+    if args.seed in (EVAL_SEED, REPORTED_SEED):
+        print(f"--seed {args.seed}: the selection seed must differ from the training evaluation's "
+              f"({EVAL_SEED}) and the reported one ({REPORTED_SEED})", file=sys.stderr)  # fmt: skip
+        return 2
+    results = []
+    try:
+        for path in args.actors:
+            success, offset, per = score(path, args.episodes, args.seed)
+            cells = " ".join(f"{k} {100 * v[0]:.0f}%/{v[1]:.2f}" for k, v in per.items())
+            print(f"{path}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}", flush=True)
+            results.append((-success, offset, str(path)))
+    except BadInputError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    tol = args.tie_episodes / (args.episodes * len(TABLE_SCENARIOS)) + 1e-12
+    top = max(-r[0] for r in results)
+    best = min((r for r in results if -r[0] >= top - tol), key=lambda r: r[1])
+    print(f"chosen: {best[2]} (success {-100 * best[0]:.2f} %, offset {best[1]:.2f} cm; "
+          f"{args.episodes} episodes per scenario, seed {args.seed})")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
