@@ -198,21 +198,24 @@ def test_rebinding_a_world_array_reaches_the_kernel(cfg):
     assert w.pos[0, 0] == pytest.approx(0.1, abs=2e-3)
 
 
-def test_the_parallel_kernel_leaves_torchs_thread_count_alone():
-    """numba's OpenMP layer, once launched, reset torch's threads to every core (issue 13: 10x slower sweeps)."""
+def test_training_keeps_its_torch_threads_when_the_parallel_kernel_runs():
+    """Starting numba's OpenMP threads reset torch's count to every core (issue 13: 10x slower sweeps)."""
     import subprocess
     import sys
 
     code = (
-        "import torch; torch.set_num_threads(1)\n"
-        "import numpy as np\n"
+        "import numpy as np, torch\n"
         "from tornadodrone.env import physics\n"
-        "from tornadodrone.env.world import World\n"
-        "from tornadodrone.profiles import EnvConfig\n"
-        "w = World(EnvConfig(), n=physics.PARALLEL_MIN_DRONES + 4)\n"
-        "w.reset(seeds=np.arange(w.n, dtype=np.uint64))\n"
-        "w.step(w.pos.copy())\n"
-        "import numba; print(numba.threading_layer(), torch.get_num_threads())\n"
+        "from tornadodrone.env.vec_env import TornadoVecEnv\n"
+        "from tornadodrone.policy.train import build_model\n"
+        "from tornadodrone.profiles import Profile, TrainConfig\n"
+        "n = physics.PARALLEL_MIN_DRONES + 4\n"
+        "prof = Profile(train=TrainConfig(n_envs=n, buffer_size=1000, torch_threads=1))\n"
+        "env = TornadoVecEnv(prof.env, n)\n"
+        "build_model(prof, env, 0, None)\n"
+        "env.reset()\n"
+        "env.step(np.zeros((n, 3)))  # the parallel kernel runs\n"
+        "print(torch.get_num_threads())\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-    assert out == ["workqueue", "1"], out
+    assert out[-1] == "1", out

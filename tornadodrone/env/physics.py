@@ -13,7 +13,6 @@ drones is compiled (and split over threads for large ``n``); there is no per-dro
 from __future__ import annotations
 
 import math
-import os
 
 import numba
 import numpy as np
@@ -220,11 +219,6 @@ def step_drones(
 
 # The parameter leaves (LP) are ~140 floats; parfors unpack tuples only up to this size (default 100).
 numba.config.PARFOR_MAX_TUPLE_SIZE = max(numba.config.PARFOR_MAX_TUPLE_SIZE, 512)
-# numba's OpenMP layer shares libgomp with torch, and launching it sets the process's OpenMP
-# thread count back to every core: torch.set_num_threads(1) was undone, and two trainings on
-# two cores ran 10x slower (issue 13). numba's own workqueue layer leaves torch's count alone.
-if os.environ.get("NUMBA_THREADING_LAYER") is None:
-    numba.config.THREADING_LAYER = "workqueue"
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -232,6 +226,20 @@ def _parallel_advance(n_chunks, n, n_ticks, kind, LA, LP):
     """:func:`_advance` over ``n_chunks`` contiguous slices of the drones, on numba's threads."""
     for c in prange(n_chunks):
         _advance(c * n // n_chunks, (c + 1) * n // n_chunks, n_ticks, kind, LA, LP)
+
+
+def start_threads() -> int:
+    """Start numba's threads now (they start on the first batch of ``PARALLEL_MIN_DRONES`` or more).
+
+    numba's OpenMP layer shares libgomp with torch, and starting it sets the OpenMP thread count
+    back to every core, undoing an earlier ``torch.set_num_threads`` (issue 13: each "1-thread"
+    training ran two busy OpenMP threads, and two trainings on 2 cores ran 10x slower). Whoever
+    sets torch's threads calls this first; later parallel steps leave the count alone.
+
+    Returns:
+        numba's thread count.
+    """
+    return numba.get_num_threads()
 
 
 def set_threads(n: int) -> None:

@@ -42,6 +42,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
+from tornadodrone.env import physics
 from tornadodrone.env.vec_env import TornadoVecEnv
 from tornadodrone.errors import BadInputError
 from tornadodrone.evaluation.runner import run_scenario
@@ -84,6 +85,7 @@ class TrainResult(NamedTuple):
 def build_model(profile: Profile, env: VecEnv, seed: int, tb_dir: Path | None) -> TD3:
     """TD3 with SB3's MlpPolicy as the profile's ``train`` section says."""
     tc = profile.train
+    physics.start_threads()  # before torch's count: starting numba's OpenMP threads resets it
     torch.set_num_threads(tc.torch_threads)
     policy_kwargs = {"net_arch": list(tc.net_arch), "activation_fn": torch.nn.ReLU}
     if tc.fused_adam:
