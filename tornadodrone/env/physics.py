@@ -13,6 +13,7 @@ drones is compiled (and split over threads for large ``n``); there is no per-dro
 from __future__ import annotations
 
 import math
+import os
 
 import numba
 import numpy as np
@@ -228,7 +229,7 @@ def _parallel_advance(n_chunks, n, n_ticks, kind, LA, LP):
         _advance(c * n // n_chunks, (c + 1) * n // n_chunks, n_ticks, kind, LA, LP)
 
 
-def start_threads() -> int:
+def start_threads(layer: str | None = None) -> int:
     """Start numba's threads now (they start on the first batch of ``PARALLEL_MIN_DRONES`` or more).
 
     numba's OpenMP layer shares libgomp with torch, and starting it sets the OpenMP thread count
@@ -236,9 +237,21 @@ def start_threads() -> int:
     training ran two busy OpenMP threads, and two trainings on 2 cores ran 10x slower). Whoever
     sets torch's threads calls this first; later parallel steps leave the count alone.
 
+    Args:
+        layer: the numba threading layer to start, if none has started yet and
+            ``NUMBA_THREADING_LAYER`` is unset. Training asks for ``workqueue``, which leaves
+            libgomp alone (two 1-thread trainings on 2 cores: 4 % slower each than alone, against
+            12 % with the OpenMP layer started); evaluation keeps numba's default, whose parallel
+            kernel is about twice as fast at N = 1024 here.
+
     Returns:
         numba's thread count.
     """
+    if layer is not None and os.environ.get("NUMBA_THREADING_LAYER") is None:
+        try:
+            numba.threading_layer()  # raises until a layer has started
+        except ValueError:
+            numba.config.THREADING_LAYER = layer
     return numba.get_num_threads()
 
 

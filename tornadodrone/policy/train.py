@@ -85,7 +85,7 @@ class TrainResult(NamedTuple):
 def build_model(profile: Profile, env: VecEnv, seed: int, tb_dir: Path | None) -> TD3:
     """TD3 with SB3's MlpPolicy as the profile's ``train`` section says."""
     tc = profile.train
-    physics.start_threads()  # before torch's count: starting numba's OpenMP threads resets it
+    physics.start_threads("workqueue")  # before torch's count: numba's OpenMP layer would reset it
     torch.set_num_threads(tc.torch_threads)
     policy_kwargs = {"net_arch": list(tc.net_arch), "activation_fn": torch.nn.ReLU}
     if tc.fused_adam:
