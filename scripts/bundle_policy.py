@@ -39,14 +39,15 @@ def card_text(agent: Agent, source: Path, table: str, selection: str, episodes: 
         mode = f"residual: up to {scale} m per axis from the guidance law ({guidance})"
     else:
         mode = f"offset: up to {scale} m from the drone"
-    env = _trained(agent).get("env", {})
+    trained = _trained(agent)
+    env = trained.get("env", {})
     return f"""# TornadoDrone bundled agent
 
 `tornado.safetensors`: the TD3 actor (SB3 MlpPolicy, ReLU hidden layers, tanh output), pickle-free.
 
 | | |
 |---|---|
-| training profile | `{_trained(agent).get("name", "?")}` (resolved copy below) |
+| training profile | `{trained.get("name", "?")}` (resolved copy below) |
 | controller | {env.get("controller", "dsl")} at {env.get("physics_hz", "?")} Hz |
 | seed | {card.get("seed", train.get("seed"))} |
 | env steps at this actor | {card.get("steps")} (run total {train.get("steps")}) |
@@ -78,11 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=500)
     ap.add_argument("--selection", default="(say how: e.g. scripts/select_actor.py on seed 2000)")
     args = ap.parse_args(argv)
-    Agent.load(args.actor)  # refuses a file that cannot fly before anything is copied
+    agent = Agent.load(args.actor)  # refuses a file that cannot fly before anything is copied
     BUNDLED_POLICY.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(args.actor, BUNDLED_POLICY)
     table = run_table(args.episodes, 1, log=lambda line: print(line, file=sys.stderr), policy=BUNDLED_POLICY)
-    text = card_text(Agent.load(BUNDLED_POLICY), args.actor, table, args.selection, args.episodes)
+    text = card_text(agent, args.actor, table, args.selection, args.episodes)
     (BUNDLED_POLICY.parent / "MODEL_CARD.md").write_text(text)
     print(table)
     return 0

@@ -17,14 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from tornadodrone.errors import BadInputError
-from tornadodrone.evaluation.runner import run_scenario
-from tornadodrone.policy import Agent
-from tornadodrone.policy.train import EVAL_SEED
-from tornadodrone.profiles import load_profile, resolve_profile
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-TABLE_SCENARIOS = ("spl", "lmpl", "cmpl", "ctl", "spl-wd-4500", "spl-wd-8500", "lmpl-wd-4500", "lmpl-wd-8500",
-                   "chase", "chase-wd-8500")  # fmt: skip
+from results_table import TABLE_SCENARIOS  # noqa: E402
+
+from tornadodrone.errors import BadInputError  # noqa: E402
+from tornadodrone.evaluation.runner import run_scenario  # noqa: E402
+from tornadodrone.policy import Agent  # noqa: E402
+from tornadodrone.policy.train import EVAL_SEED  # noqa: E402
+from tornadodrone.profiles import load_profile, resolve_profile  # noqa: E402
+
 REPORTED_SEED = 1
 
 

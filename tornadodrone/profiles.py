@@ -272,6 +272,8 @@ class GuidanceConfig(_Strict):
     descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
+
+
 # Each controller's physics rate and rotor lag when a profile leaves them unset. The DSL PID runs
 # at gym-pybullet-drones' cf2x rate with today's instant rotors; the firmware PID at its stabilizer's
 # 1 kHz tick (stabilizer_types.h RATE_MAIN_LOOP) with the rotor lag of utiasDSL/drone-models

@@ -19,6 +19,8 @@ from typing import Protocol
 
 import numpy as np
 
+from tornadodrone.profiles import EnvConfig
+
 # Rows of the observation's raw components (env.observation's table) the residual mode reads.
 _VEL, _PAD_REL_POS, _PAD_REL_VEL = slice(3, 6), slice(9, 12), slice(12, 15)
 
@@ -97,3 +99,8 @@ def action_target(
     pad_vel = raw2[:, _PAD_REL_VEL] + raw2[:, _VEL]
     base = guidance_target(pos2, pad_pos, pad_vel, guidance)
     return base.reshape(np.shape(pos_m)) + offset
+
+
+def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig) -> np.ndarray:
+    """:func:`action_target` with the action contract of ``env`` (its scale, mode and guidance)."""
+    return action_target(pos_m, action, env.action_scale_m, env.action_mode, raw_obs, env.guidance)

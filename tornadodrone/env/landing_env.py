@@ -11,7 +11,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from tornadodrone.env.action import action_target
+from tornadodrone.env.action import env_action_target
 from tornadodrone.env.observation import OBS_DIM, measure, normalise
 from tornadodrone.env.render import SceneFrame, SceneRenderer, quat_to_rot
 from tornadodrone.env.reward import landing_reward, pad_distance
@@ -118,8 +118,7 @@ class TornadoLandingEnv(gym.Env):
     def step(self, action):
         w = self.world
         a = np.asarray(action, dtype=np.float64).reshape(1, 3)
-        c = self.cfg  # from the measured position and observation, as flown
-        w.step(action_target(self._meas.drone_pos, a, c.action_scale_m, c.action_mode, self._meas.raw_obs, c.guidance))
+        w.step(env_action_target(self._meas.drone_pos, a, self._meas.raw_obs, self.cfg))  # from the measurement
         reward = float(landing_reward(w, self._prev_d, self.cfg.reward)[0])
         self._prev_d = pad_distance(w)
         terminated = bool(w.done[0])

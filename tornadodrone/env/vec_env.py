@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from tornadodrone.env.action import action_target
+from tornadodrone.env.action import env_action_target
 from tornadodrone.env.landing_env import episode_info
 from tornadodrone.env.observation import OBS_DIM, measure, normalise
 from tornadodrone.env.reward import landing_reward, pad_distance
@@ -64,9 +64,7 @@ class TornadoVecEnv(VecEnv):
 
     def step_wait(self):
         w = self.world
-        c = self.cfg
-        w.step(action_target(self._meas.drone_pos, self._actions, c.action_scale_m, c.action_mode, self._meas.raw_obs,
-                             c.guidance))  # fmt: skip
+        w.step(env_action_target(self._meas.drone_pos, self._actions, self._meas.raw_obs, self.cfg))
         rewards = landing_reward(w, self._prev_d, self.cfg.reward)
         terminated = w.done.copy()
         truncated = (w.step_k >= self.cfg.max_policy_steps) & ~terminated

@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 import yaml
@@ -37,7 +37,7 @@ from pydantic import ValidationError
 from tornadodrone.env.action import action_target
 from tornadodrone.env.observation import OBS_DIM, OBS_LAYOUT, Measurement, normalise
 from tornadodrone.policy.actor import MlpActor, PolicyError
-from tornadodrone.profiles import GuidanceConfig, ObservationConfig, Profile
+from tornadodrone.profiles import ActionMode, GuidanceConfig, ObservationConfig, Profile
 
 ACT_DIM = 3
 
@@ -82,7 +82,7 @@ def _observation(meta: dict[str, str], source: str) -> ObservationConfig:
 
 def _action(meta: dict[str, str], source: str) -> tuple[str, GuidanceConfig]:
     mode = meta.get("action_mode", "offset")
-    if mode not in ("offset", "residual"):
+    if mode not in get_args(ActionMode):
         raise PolicyError(f"{source}: metadata action_mode {mode[:40]!r} is not offset or residual")
     if mode == "offset" and "guidance" not in meta:
         return mode, GuidanceConfig()  # unused by offset actions

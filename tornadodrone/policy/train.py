@@ -110,7 +110,7 @@ def build_model(profile: Profile, env: VecEnv, seed: int, tb_dir: Path | None) -
     if tc.zero_init_actor:  # action 0 from the first step: a residual agent starts as its guidance law
         with torch.no_grad():
             for actor in (model.actor, model.actor_target):
-                last = [m for m in actor.mu if isinstance(m, torch.nn.Linear)][-1]
+                last = _linear_layers(actor)[-1]
                 last.weight.zero_()
                 last.bias.zero_()
     if tb_dir is not None:
@@ -118,10 +118,14 @@ def build_model(profile: Profile, env: VecEnv, seed: int, tb_dir: Path | None) -
     return model
 
 
+def _linear_layers(actor: torch.nn.Module) -> list[torch.nn.Linear]:
+    """The Linear layers of an SB3 TD3 actor's ``mu`` network, input to output."""
+    return [m for m in actor.mu if isinstance(m, torch.nn.Linear)]
+
+
 def export_actor(model: TD3, profile: Profile, card: dict | None = None) -> MlpActor:
     """The deterministic actor of ``model`` as a pickle-free :class:`MlpActor`."""
-    layers = [m for m in model.actor.mu if isinstance(m, torch.nn.Linear)]
-    weights = [(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy()) for m in layers]
+    weights = [(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy()) for m in _linear_layers(model.actor)]
     return MlpActor(weights, {**training_meta(profile), "card": json.dumps(card or {})})
 
 
