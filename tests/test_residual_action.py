@@ -182,3 +182,17 @@ def test_precision_scale_sets_where_the_success_bonus_bottoms_out():
     np.testing.assert_allclose(sharp, [50.0, 25.0, 0.0])
     half_pad = landing_reward(world, d, RewardConfig(success_bonus=50, precision_weight=1.0))
     np.testing.assert_allclose(half_pad, [50.0, 40.0, 10.0])  # over half the 0.5 m pad side
+
+
+def test_exp_precision_shape_is_steepest_at_the_centre_and_never_flat():
+    from tornadodrone.env.world import Status
+
+    world = World(EnvConfig(), n=4)
+    world.reset(seeds=np.arange(4, dtype=np.uint64))
+    world.status[:] = Status.SUCCESS
+    world.td_offset[:] = [0.0, 0.01, 0.02, 0.2]
+    cfg = RewardConfig(success_bonus=50, precision_weight=1.0, precision_scale_m=0.02, precision_shape="exp")
+    r = landing_reward(world, np.zeros(4), cfg)
+    np.testing.assert_allclose(r, 50 * np.exp(-np.array([0.0, 0.5, 1.0, 10.0])), rtol=1e-6)
+    assert r[0] - r[1] > r[1] - r[2] > 0  # the first centimetre costs the most
+    assert r[3] > 0  # far landings still beat the linear shape's flat zero

@@ -212,6 +212,9 @@ class RewardConfig(_Strict):
     precision_scale_m: float | None = Field(
         None, gt=0, le=MAX_DISTANCE_M, description="offset where the precision term is full; unset: half the pad side"
     )
+    precision_shape: Literal["linear", "exp"] = Field(
+        "linear", description="linear: the bonus falls in a straight line to the scale; exp: as exp(-offset/scale)"
+    )
     centring_k: RewardConst = Field(
         0.0, description="per-step cost per m of horizontal offset while within centring_height_m above the pad top"
     )

@@ -14,9 +14,10 @@ training profile). With ``d`` the distance from the drone to the pad-top centre:
   ``centring_k * lateral`` (ours) makes being off-centre cost something while within
   ``centring_height_m`` above the pad top, so the drone centres before touchdown, not at it.
   We read the paper's ``alpha (d_target - R)`` as progress between steps.
-* terminal steps: ``success_bonus * (1 - precision_weight * min(1, offset / scale))`` on a
-  landing (``scale``: ``precision_scale_m``, unset half the pad side; ours: the paper scores
-  precision, so the reward does too), ``crash_penalty`` on a crash.
+* terminal steps: ``success_bonus * (1 - precision_weight * miss)`` on a landing, with
+  ``miss = min(1, offset / scale)`` (``precision_shape: linear``) or ``1 - exp(-offset / scale)``
+  (``exp``) and ``scale`` = ``precision_scale_m``, unset half the pad side (ours: the paper
+  scores precision, so the reward does too); ``crash_penalty`` on a crash.
 """
 
 from __future__ import annotations
@@ -53,7 +54,10 @@ def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig) -
         shaped = shaped - cfg.centring_k * np.where(close_above, np.linalg.norm(rel[:, :2], axis=1), 0.0)
     r = np.where(d > cfg.far_m, np.tanh(cfg.gamma), np.tanh(shaped))
     scale = cfg.precision_scale_m or half
-    miss = np.minimum(1.0, world.td_offset / scale)  # touchdown offset as a fraction of the precision scale
+    if cfg.precision_shape == "exp":  # steepest at the centre, and still a slope for the moving pads' 3-4 cm
+        miss = 1.0 - np.exp(-world.td_offset / scale)
+    else:  # touchdown offset as a fraction of the precision scale
+        miss = np.minimum(1.0, world.td_offset / scale)
     r = np.where(world.status == Status.SUCCESS, cfg.success_bonus * (1 - cfg.precision_weight * miss), r)
     r = np.where(world.status == Status.CRASHED, cfg.crash_penalty, r)
     return r.astype(np.float32)
