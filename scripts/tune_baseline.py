@@ -1,10 +1,11 @@
 """Grid-tune the EKF + PID baseline for one controller: `python scripts/tune_baseline.py [--controller crazyflie-pid]`.
 
 The way the README describes the baseline's tuning: a grid over ``lookahead_s``,
-``descend_radius_m`` and ``descend_step_m``, scored by the mean success over one scenario per pad
-motion family (spl static, lmpl linear, cmpl curved, ctl complex; realism on), 60 episodes each,
-seed 5; ties go to the smaller mean touchdown offset. Prints the ranking (best first) and the
-scenario profiles' current constants for comparison.
+``descend_radius_m``, ``descend_step_m`` and ``descend_radius_speed_s`` (``--radius-speed``, the
+values to try; default 0 only, the fixed radius of the first two rounds), scored by the mean
+success over one scenario per pad motion family (spl static, lmpl linear, cmpl curved, ctl
+complex; realism on), 60 episodes each, seed 5; ties go to the smaller mean touchdown offset.
+Prints the ranking (best first) and the scenario profiles' current constants for comparison.
 """
 
 from __future__ import annotations
@@ -40,21 +41,24 @@ def main() -> None:
     ap.add_argument("--controller", default="crazyflie-pid")
     ap.add_argument("--episodes", type=int, default=60)
     ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--radius-speed", default="0", help="descend_radius_speed_s values, comma-separated [s]")
     args = ap.parse_args()
+    radius_speed_s = [float(v) for v in args.radius_speed.split(",")]
     profiles = [with_controller(load_profile(resolve_profile(f, "scenarios")), args.controller) for f in FAMILIES]
     current = profiles[0].baseline
     base = score(profiles, {}, args.episodes, args.seed)
     print(f"current (lookahead {current.lookahead_s}, radius {current.descend_radius_m}, step "
-          f"{current.descend_step_m}): success {base[0]:.3f}, offset {base[1]:.2f} cm, per family {base[2]}")
+          f"{current.descend_step_m}, radius per speed {current.descend_radius_speed_s}): success {base[0]:.3f}, "
+          f"offset {base[1]:.2f} cm, per family {base[2]}")
     rows = []
-    for la, rad, step in itertools.product(LOOKAHEAD_S, DESCEND_RADIUS_M, DESCEND_STEP_M):
-        upd = {"lookahead_s": la, "descend_radius_m": rad, "descend_step_m": step}
+    for la, rad, step, rs in itertools.product(LOOKAHEAD_S, DESCEND_RADIUS_M, DESCEND_STEP_M, radius_speed_s):
+        upd = {"lookahead_s": la, "descend_radius_m": rad, "descend_step_m": step, "descend_radius_speed_s": rs}
         s, off, per = score(profiles, upd, args.episodes, args.seed)
-        rows.append((-s, off, la, rad, step, per))
+        rows.append((-s, off, la, rad, step, rs, per))
     rows.sort()
-    for neg, off, la, rad, step, per in rows[:10]:
-        print(f"lookahead {la} radius {rad} step {step}: success {-neg:.3f}, offset {off:.2f} cm, per family "
-              f"{[round(p, 3) for p in per]}")
+    for neg, off, la, rad, step, rs, per in rows[:10]:
+        print(f"lookahead {la} radius {rad} step {step} radius per speed {rs}: success {-neg:.3f}, "
+              f"offset {off:.2f} cm, per family {[round(p, 3) for p in per]}", flush=True)
 
 
 if __name__ == "__main__":

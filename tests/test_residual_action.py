@@ -55,6 +55,19 @@ def test_guidance_law_descends_only_over_the_pad_and_caps_its_step():
     np.testing.assert_allclose(t[2], [0.0, 0.0, 0.45])
 
 
+def test_descend_radius_grows_with_the_pad_speed():
+    fixed = GuidanceConfig(lookahead_s=0.0, descend_radius_m=0.25)
+    growing = fixed.model_copy(update={"descend_radius_speed_s": 0.45})
+    drone = np.array([[0.0, 0.0, 0.85], [0.0, 0.0, 0.85]])  # at the approach height, 0.35 m above the top
+    pad = np.array([[0.35, 0.0, 0.5], [0.35, 0.0, 0.5]])  # 0.35 m ahead: outside the fixed 0.25 m
+    vel = np.array([[0.0, 0.0, 0.0], [0.0, 0.3, 0.0]])  # the second pad moves at 0.3 m/s: radius 0.385 m
+    t_fixed, t_growing = guidance_target(drone, pad, vel, fixed), guidance_target(drone, pad, vel, growing)
+    assert t_fixed[1, 2] == pytest.approx(0.85)  # fixed radius: holds the approach height
+    assert t_growing[0, 2] == pytest.approx(t_fixed[0, 2])  # a still pad: no change
+    assert t_growing[1, 2] < 0.85 - 0.05  # the moving pad: descending
+    assert GuidanceConfig().descend_radius_speed_s == 0.0  # old actor files keep the fixed radius
+
+
 def test_residual_target_is_the_guidance_target_plus_the_scaled_action():
     prof = load_profile(resolve_scenarios("lmpl")[0])
     world = World(prof.env, n=5)

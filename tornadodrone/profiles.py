@@ -265,7 +265,8 @@ class GuidanceConfig(_Strict):
     """The guidance law a ``residual`` action is added to: the baseline's, fed by the observation.
 
     Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
-    within ``descend_radius_m``; push down below ``final_height_m``; step at most ``max_step_m``.
+    within ``descend_radius_m`` (plus ``descend_radius_speed_s`` times the pad's speed); push down
+    below ``final_height_m``; step at most ``max_step_m``.
     The defaults are the baseline's constants tuned for crazyflie-pid (``baseline.crazyflie_pid``).
     """
 
@@ -273,6 +274,9 @@ class GuidanceConfig(_Strict):
     max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone")
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
+    descend_radius_speed_s: float = Field(
+        0.0, ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)"
+    )
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
 
@@ -367,6 +371,7 @@ class BaselineTuning(_Strict):
 
     lookahead_s: float | None = Field(None, ge=0, le=60)
     descend_radius_m: float | None = Field(None, gt=0, le=10)
+    descend_radius_speed_s: float | None = Field(None, ge=0, le=60)
     descend_step_m: float | None = Field(None, gt=0, le=10)
 
 
@@ -379,6 +384,9 @@ class BaselineConfig(_Strict):
     max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone (keeps tilt sane)")
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.2, gt=0, le=10, description="descend only within this horizontal error")
+    descend_radius_speed_s: float = Field(
+        0.0, ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)"
+    )
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")
     crazyflie_pid: BaselineTuning | None = Field(

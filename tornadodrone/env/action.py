@@ -32,6 +32,7 @@ class GuidanceConstants(Protocol):
     max_step_m: float
     approach_height_m: float
     descend_radius_m: float
+    descend_radius_speed_s: float
     descend_step_m: float
     final_height_m: float
 
@@ -41,8 +42,10 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     """The baseline's guidance law: where to put the PID target, given an estimate of the pad.
 
     Over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m`` above it;
-    within ``descend_radius_m`` horizontally, ``descend_step_m`` below the drone, and below
-    ``final_height_m`` 5 cm under the pad top. The step from the drone is capped at ``max_step_m``.
+    within ``descend_radius_m + descend_radius_speed_s * |pad xy velocity|`` horizontally,
+    ``descend_step_m`` below the drone, and below ``final_height_m`` 5 cm under the pad top. The
+    step from the drone is capped at ``max_step_m``. (The speed term lets a fast pad be landed on:
+    a drone chasing the predicted pad with a capped step stays outside a fixed radius of it.)
 
     Args:
         drone_pos_m: (n, 3) [m, world] measured drone position.
@@ -58,7 +61,8 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     height = drone_pos_m[:, 2] - pad_pos_m[:, 2]
     pad_z = pad_pos_m[:, 2]
     descend_z = np.where(height < g.final_height_m, pad_z - 0.05, drone_pos_m[:, 2] - g.descend_step_m)
-    z = np.where(dist_xy < g.descend_radius_m, descend_z, pad_z + g.approach_height_m)
+    radius = g.descend_radius_m + g.descend_radius_speed_s * np.linalg.norm(pad_vel_mps[:, :2], axis=1)
+    z = np.where(dist_xy < radius, descend_z, pad_z + g.approach_height_m)
     target = np.column_stack([pad[:, :2], z])
     step = target - drone_pos_m
     norm = np.linalg.norm(step, axis=1, keepdims=True)
