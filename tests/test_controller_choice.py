@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from tornadodrone.env import controllers
@@ -169,9 +170,12 @@ def test_every_scenario_runs_with_either_controller(scenario, controller, agent)
     [("baseline", "lmpl-wd-8500", "baseline_lmpl-wd-8500_seed7.csv"), ("agent", "cmpl", "agent_cmpl_seed7.csv")],
 )
 def test_dsl_without_lag_reproduces_the_episodes_before_the_choice(tmp_path, kind, scenario, reference, v1_agent):
-    """The reference files were written by ``tornado baseline|eval --scenario S --episodes 4 --seed 7`` on main
+    """The baseline's reference was written by ``tornado baseline --scenario S --episodes 4 --seed 7`` on main
     before the controller choice (DSL PID at 240 Hz, instant rotors, whole substeps), with the realism of
-    then: extrapolated latency, true pad velocity, no radio delay, exact drone velocity."""
+    then: extrapolated latency, true pad velocity, no radio delay, exact drone velocity. The agent's was
+    rewritten (by this test's run) when actor inference moved to float64: its float32 products depended on
+    the CPU's BLAS kernel. Numbers match to 1e-9: the last bits of BLAS products (the Kalman filter, the
+    velocity correlation) differ between kernels, the episodes do not."""
     from tornadodrone.ekf import EkfPidBaseline
 
     prof = with_controller(load_profile(resolve_profile(scenario, "scenarios")), "dsl")
@@ -184,7 +188,13 @@ def test_dsl_without_lag_reproduces_the_episodes_before_the_choice(tmp_path, kin
     else:
         make = lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)  # noqa: E731
     res = run_scenario(prof, make, episodes=4, seed=7, out_dir=tmp_path / scenario)
-    assert (res.folder / "episodes.csv").read_bytes() == (REFERENCE / reference).read_bytes()
+    got, want = pd.read_csv(res.folder / "episodes.csv"), pd.read_csv(REFERENCE / reference)
+    assert list(got.columns) == list(want.columns)
+    for col in got.columns:
+        if got[col].dtype.kind == "f":
+            np.testing.assert_allclose(got[col], want[col], rtol=1e-9, atol=1e-12, err_msg=col)
+        else:
+            assert got[col].fillna("").tolist() == want[col].fillna("").tolist(), col
 
 
 def test_world_step_is_the_firmware_tick_every_physics_step():

@@ -65,7 +65,12 @@ def test_descend_radius_grows_with_the_pad_speed():
     assert t_fixed[1, 2] == pytest.approx(0.85)  # fixed radius: holds the approach height
     assert t_growing[0, 2] == pytest.approx(t_fixed[0, 2])  # a still pad: no change
     assert t_growing[1, 2] < 0.85 - 0.05  # the moving pad: descending
-    assert GuidanceConfig().descend_radius_speed_s == 0.0  # old actor files keep the fixed radius
+    above = growing.model_copy(update={"descend_radius_speed_above_mps": 0.3})  # counts only speed over 0.3 m/s
+    assert guidance_target(drone, pad, vel, above)[1, 2] == pytest.approx(0.85)
+    faster = vel * 2  # 0.6 m/s: 0.25 + 0.45 * 0.3 = 0.385 m
+    assert guidance_target(drone, pad, faster, above)[1, 2] < 0.85 - 0.05
+    default = GuidanceConfig()
+    assert default.descend_radius_speed_s == 0.0 and default.descend_radius_speed_above_mps == 0.0  # old files
 
 
 def test_residual_target_is_the_guidance_target_plus_the_scaled_action():

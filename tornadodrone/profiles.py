@@ -265,7 +265,8 @@ class GuidanceConfig(_Strict):
     """The guidance law a ``residual`` action is added to: the baseline's, fed by the observation.
 
     Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
-    within ``descend_radius_m`` (plus ``descend_radius_speed_s`` times the pad's speed); push down
+    within ``descend_radius_m`` (plus ``descend_radius_speed_s`` times the pad's speed above
+    ``descend_radius_speed_above_mps``); push down
     below ``final_height_m``; step at most ``max_step_m``.
     The defaults are the baseline's constants tuned for crazyflie-pid (``baseline.crazyflie_pid``).
     """
@@ -276,6 +277,9 @@ class GuidanceConfig(_Strict):
     descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
     descend_radius_speed_s: float = Field(
         0.0, ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)"
+    )
+    descend_radius_speed_above_mps: float = Field(
+        0.0, ge=0, le=100, description="... counting only the speed above this [m/s]"
     )
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
@@ -372,6 +376,7 @@ class BaselineTuning(_Strict):
     lookahead_s: float | None = Field(None, ge=0, le=60)
     descend_radius_m: float | None = Field(None, gt=0, le=10)
     descend_radius_speed_s: float | None = Field(None, ge=0, le=60)
+    descend_radius_speed_above_mps: float | None = Field(None, ge=0, le=100)
     descend_step_m: float | None = Field(None, gt=0, le=10)
 
 
@@ -386,6 +391,9 @@ class BaselineConfig(_Strict):
     descend_radius_m: float = Field(0.2, gt=0, le=10, description="descend only within this horizontal error")
     descend_radius_speed_s: float = Field(
         0.0, ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)"
+    )
+    descend_radius_speed_above_mps: float = Field(
+        0.0, ge=0, le=100, description="... counting only the speed above this [m/s]"
     )
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")

@@ -33,6 +33,7 @@ class GuidanceConstants(Protocol):
     approach_height_m: float
     descend_radius_m: float
     descend_radius_speed_s: float
+    descend_radius_speed_above_mps: float
     descend_step_m: float
     final_height_m: float
 
@@ -42,7 +43,8 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     """The baseline's guidance law: where to put the PID target, given an estimate of the pad.
 
     Over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m`` above it;
-    within ``descend_radius_m + descend_radius_speed_s * |pad xy velocity|`` horizontally,
+    within ``descend_radius_m + descend_radius_speed_s * max(0, |pad xy velocity| -
+    descend_radius_speed_above_mps)`` horizontally,
     ``descend_step_m`` below the drone, and below ``final_height_m`` 5 cm under the pad top. The
     step from the drone is capped at ``max_step_m``. (The speed term lets a fast pad be landed on:
     a drone chasing the predicted pad with a capped step stays outside a fixed radius of it.)
@@ -61,7 +63,8 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     height = drone_pos_m[:, 2] - pad_pos_m[:, 2]
     pad_z = pad_pos_m[:, 2]
     descend_z = np.where(height < g.final_height_m, pad_z - 0.05, drone_pos_m[:, 2] - g.descend_step_m)
-    radius = g.descend_radius_m + g.descend_radius_speed_s * np.linalg.norm(pad_vel_mps[:, :2], axis=1)
+    fast_mps = np.maximum(0.0, np.linalg.norm(pad_vel_mps[:, :2], axis=1) - g.descend_radius_speed_above_mps)
+    radius = g.descend_radius_m + g.descend_radius_speed_s * fast_mps
     z = np.where(dist_xy < radius, descend_z, pad_z + g.approach_height_m)
     target = np.column_stack([pad[:, :2], z])
     step = target - drone_pos_m

@@ -31,22 +31,27 @@ class MlpActor:
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], meta: dict[str, str]) -> None:
         self.weights = [(np.ascontiguousarray(w.T, np.float32), b.astype(np.float32)) for w, b in weights]
+        # Inference runs in float64 and rounds to float32 at the end: float32 matrix products round
+        # differently on each BLAS kernel (OpenBLAS picks one per CPU), and a closed loop amplifies
+        # that (v1 agent, CMPL, 4 episodes: touchdowns 0.4 cm apart between two kernels).
+        self._weights64 = [(w.astype(np.float64), b.astype(np.float64)) for w, b in self.weights]
         self.meta = meta
         self.obs_dim = int(meta["obs_dim"])
         self.act_dim = int(meta["act_dim"])
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, dtype=np.float32)
+        x = np.asarray(obs, dtype=np.float32).astype(np.float64)
         single = x.ndim == 1
         x = x.reshape(-1, self.obs_dim)
-        last = len(self.weights) - 1
-        for k, (wt, b) in enumerate(self.weights):
+        last = len(self._weights64) - 1
+        for k, (wt, b) in enumerate(self._weights64):
             x = x @ wt
             x += b
             if k < last:
                 np.maximum(x, 0.0, out=x)
         np.tanh(x, out=x)
-        return x[0] if single else x
+        out = x.astype(np.float32)
+        return out[0] if single else out
 
     def save(self, path: str | Path) -> None:
         tensors = {}
