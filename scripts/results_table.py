@@ -1,4 +1,4 @@
-"""The results table: `python scripts/results_table.py [--episodes 500] [--seed 1] [--policy F] [--out results.md]`.
+"""The results table: `python scripts/results_table.py [--episodes 500] [--seed 1] [--policy F] [--agent-only]`.
 
 Runs the bundled agent (or ``--policy``) and the EKF + PID baseline over the eight paper scenarios plus ``chase``
 and ``chase-wd-8500``, once with each onboard controller (``dsl`` at 240 Hz without rotor lag,
@@ -33,10 +33,10 @@ def cell(summary: dict) -> str:
     return f"{100 * summary['success_rate']:.1f} % [{100 * lo:.1f}–{100 * hi:.1f}] · {offset}"
 
 
-def run_table(episodes: int, seed: int, log=print, policy: Path = BUNDLED_POLICY) -> str:
+def run_table(episodes: int, seed: int, log=print, policy: Path = BUNDLED_POLICY, baseline: bool = True) -> str:
     """Evaluate every (scenario, controller, agent|baseline) and return the markdown table."""
     agent = Agent.load(policy)
-    columns = [(who, ctl) for who in ("agent", "baseline") for ctl in CONTROLLERS]
+    columns = [(who, ctl) for who in ("agent", "baseline")[: 2 if baseline else 1] for ctl in CONTROLLERS]
     rows = []
     for name in TABLE_SCENARIOS:
         base_prof = load_profile(resolve_profile(name, "scenarios"))
@@ -64,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1, help=f"evaluation seed, 0-{SEED_MAX}")
     ap.add_argument("--out", type=Path, default=None, help="also write the table to this markdown file")
     ap.add_argument("--policy", type=Path, default=BUNDLED_POLICY, help="actor file (default: the bundled agent)")
+    ap.add_argument("--agent-only", action="store_true", help="leave out the baseline's columns")
     args = ap.parse_args(argv)
     if not 1 <= args.episodes <= MAX_EPISODES:
         print(f"--episodes: {args.episodes} is outside 1-{MAX_EPISODES}", file=sys.stderr)
@@ -72,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"--seed: {args.seed} is outside 0-{SEED_MAX}", file=sys.stderr)
         return 2
     try:
-        table = run_table(args.episodes, args.seed, log=lambda line: print(line, file=sys.stderr), policy=args.policy)
+        table = run_table(args.episodes, args.seed, log=lambda line: print(line, file=sys.stderr), policy=args.policy,
+                          baseline=not args.agent_only)
     except BadInputError as exc:
         print(str(exc), file=sys.stderr)
         return 2

@@ -1,8 +1,9 @@
 """Grid-tune the EKF + PID baseline for one controller: `python scripts/tune_baseline.py [--controller crazyflie-pid]`.
 
 The way the README describes the baseline's tuning: a grid over ``lookahead_s``,
-``descend_radius_m``, ``descend_step_m`` and ``descend_radius_speed_s`` (``--radius-speed``, the
-values to try; default 0 only, the fixed radius of the first two rounds), scored by the mean
+``descend_radius_m``, ``descend_step_m`` and the radius's growth with pad speed (``--radius-speed``,
+``descend_radius_speed_s:descend_radius_speed_above_mps`` pairs to try; default ``0:0`` only, the
+fixed radius of the first two rounds), scored by the mean
 success over one scenario per pad motion family (spl static, lmpl linear, cmpl curved, ctl
 complex; realism on), 60 episodes each, seed 5; ties go to the smaller mean touchdown offset.
 Prints the ranking (best first) and the scenario profiles' current constants for comparison.
@@ -41,20 +42,23 @@ def main() -> None:
     ap.add_argument("--controller", default="crazyflie-pid")
     ap.add_argument("--episodes", type=int, default=60)
     ap.add_argument("--seed", type=int, default=5)
-    ap.add_argument("--radius-speed", default="0", help="descend_radius_speed_s values, comma-separated [s]")
+    ap.add_argument("--radius-speed", default="0:0", help="comma-separated k:v0 pairs, descend_radius_speed_s [s]"
+                    " : descend_radius_speed_above_mps [m/s]")
     args = ap.parse_args()
-    radius_speed_s = [float(v) for v in args.radius_speed.split(",")]
+    radius_speed = [tuple(float(x) for x in pair.split(":")) for pair in args.radius_speed.split(",")]
     profiles = [with_controller(load_profile(resolve_profile(f, "scenarios")), args.controller) for f in FAMILIES]
     current = profiles[0].baseline
     base = score(profiles, {}, args.episodes, args.seed)
     print(f"current (lookahead {current.lookahead_s}, radius {current.descend_radius_m}, step "
-          f"{current.descend_step_m}, radius per speed {current.descend_radius_speed_s}): success {base[0]:.3f}, "
+          f"{current.descend_step_m}, radius per speed {current.descend_radius_speed_s}:"
+          f"{current.descend_radius_speed_above_mps}): success {base[0]:.3f}, "
           f"offset {base[1]:.2f} cm, per family {base[2]}")
     rows = []
-    for la, rad, step, rs in itertools.product(LOOKAHEAD_S, DESCEND_RADIUS_M, DESCEND_STEP_M, radius_speed_s):
-        upd = {"lookahead_s": la, "descend_radius_m": rad, "descend_step_m": step, "descend_radius_speed_s": rs}
+    for la, rad, step, (rs, above) in itertools.product(LOOKAHEAD_S, DESCEND_RADIUS_M, DESCEND_STEP_M, radius_speed):
+        upd = {"lookahead_s": la, "descend_radius_m": rad, "descend_step_m": step, "descend_radius_speed_s": rs,
+               "descend_radius_speed_above_mps": above}
         s, off, per = score(profiles, upd, args.episodes, args.seed)
-        rows.append((-s, off, la, rad, step, rs, per))
+        rows.append((-s, off, la, rad, step, f"{rs}:{above}", per))
     rows.sort()
     for neg, off, la, rad, step, rs, per in rows[:10]:
         print(f"lookahead {la} radius {rad} step {step} radius per speed {rs}: success {-neg:.3f}, "

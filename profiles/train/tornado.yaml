@@ -26,8 +26,8 @@ env:
   policy_hz: 30
   action_mode: residual
   action_scale_m: 0.1
-  guidance: {lookahead_s: 0.45, max_step_m: 0.3, approach_height_m: 0.35, descend_radius_m: 0.25, descend_radius_speed_s: 2.5,
-             descend_radius_speed_above_mps: 0.45, descend_step_m: 0.15, final_height_m: 0.08}
+  guidance: {lookahead_s: 0.45, max_step_m: 0.3, approach_height_m: 0.35, descend_radius_m: 0.25,
+             descend_step_m: 0.15, final_height_m: 0.08}
   observation: {angle_rad: 0.8, velocity_xy_mps: 1.5, velocity_z_mps: 1.0, angular_velocity_rad_s: 6.0,
                 rel_position_xy_m: 1.0, rel_position_z_m: 1.0, rel_velocity_xy_mps: 1.0, rel_velocity_z_mps: 1.0}
   pad:

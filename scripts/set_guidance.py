@@ -1,0 +1,77 @@
+"""Change a residual actor's guidance law: `python scripts/set_guidance.py ACTOR OUT FIELD=VALUE...`.
+
+Writes ``OUT``: the network of ``ACTOR`` unchanged, its ``guidance`` metadata (the law its
+residual actions are added to, which eval, flight and the emulator read) with the given
+``GuidanceConfig`` fields set, and a ``guidance_changes`` entry in its card saying what changed,
+from what, and that the network was trained with the old value. The ``profile`` metadata (the
+profile that trained it) is left as it was. For example the fast-pad descend radius
+(``descend_radius_speed_s=4 descend_radius_speed_above_mps=0.5``), which acts only on pads faster
+than any in the bundled agent's training (its measured trade is in the README, "The agent").
+Bad input: one line on stderr, exit 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from tornadodrone.errors import BadInputError
+from tornadodrone.policy import Agent
+from tornadodrone.profiles import GuidanceConfig
+
+
+def set_guidance(src: Path, dst: Path, changes: dict[str, float]) -> GuidanceConfig:
+    """Copy actor ``src`` to ``dst`` with its guidance fields ``changes`` set; returns the new guidance."""
+    agent = Agent.load(src)
+    if agent.action_mode != "residual":
+        raise BadInputError(f"{src}: acts in {agent.action_mode} mode; only a residual actor has a guidance law")
+    old = agent.guidance
+    try:
+        new = GuidanceConfig.model_validate({**old.model_dump(), **changes})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        raise BadInputError(f"guidance {'.'.join(map(str, err['loc']))}: {err['msg']}") from None
+    actor = agent.actor
+    card = actor.card
+    log = card.get("guidance_changes", [])
+    log.append({k: {"trained_with": getattr(old, k), "now": v} for k, v in new.model_dump().items()
+                if v != getattr(old, k)})  # fmt: skip
+    actor.meta = {**actor.meta, "guidance": json.dumps(new.model_dump(mode="json")), "card": json.dumps(card | {
+        "guidance_changes": log})}  # fmt: skip
+    actor.save(dst)
+    Agent.load(dst)  # the file reads back as an agent
+    return new
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) < 3 or any("=" not in a for a in argv[2:]):
+        print(__doc__.splitlines()[0], file=sys.stderr)
+        return 2
+    changes = {}
+    for arg in argv[2:]:
+        key, _, value = arg.partition("=")
+        if key not in GuidanceConfig.model_fields:
+            print(f"{key}: not a guidance field ({', '.join(GuidanceConfig.model_fields)})", file=sys.stderr)
+            return 2
+        try:
+            changes[key] = float(value)
+        except ValueError:
+            print(f"{key}: {value!r} is not a number", file=sys.stderr)
+            return 2
+    try:
+        new = set_guidance(Path(argv[0]), Path(argv[1]), changes)
+    except BadInputError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{argv[1]}: cannot write ({exc.strerror or exc})", file=sys.stderr)
+        return 2
+    print(f"{argv[1]}: guidance {new.model_dump()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
