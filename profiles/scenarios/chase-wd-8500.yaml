@@ -35,7 +35,8 @@ evaluation:
   episodes: 100
   seed: 1
 baseline:                  # the section's own constants (the defaults) fly with dsl
-  crazyflie_pid:           # tuned for crazyflie-pid: scripts/tune_baseline.py, 60 episodes per motion family, seed 5
-    lookahead_s: 0.3       # (success 1.00 over spl/lmpl/cmpl/ctl, against 0.90 with the dsl constants)
-    descend_radius_m: 0.25
+  crazyflie_pid:           # tuned for crazyflie-pid: scripts/tune_baseline.py --radius-speed 0:0,0.45:0,4:0.5, 60 episodes per
+    lookahead_s: 0.5       # motion family, seed 5 (success 1.000 over spl/lmpl/cmpl/ctl, mean offset 2.31 cm; the fixed
+    descend_radius_m: 0.1  # radius of before, lookahead 0.3, radius 0.25: 0.996, 4.52 cm)
+    descend_radius_speed_s: 0.45   # the radius grows by 0.45 s x the filtered pad speed
     descend_step_m: 0.15
