@@ -266,9 +266,9 @@ class GuidanceConfig(_Strict):
 
     Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
     within ``descend_radius_m`` (plus ``descend_radius_speed_s`` times the pad's speed above
-    ``descend_radius_speed_above_mps``); push down
-    below ``final_height_m``; step at most ``max_step_m``.
-    The defaults are the baseline's constants tuned for crazyflie-pid (``baseline.crazyflie_pid``).
+    ``descend_radius_speed_above_mps``); push down below ``final_height_m``; step at most
+    ``max_step_m``. The defaults are the baseline's first crazyflie-pid tuning (round 2; the
+    scenarios' ``baseline.crazyflie_pid`` holds the round-4 one).
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
