@@ -311,7 +311,9 @@ def test_bad_policy_metadata_and_weights_are_refused_at_load(tmp_path, case):
     assert str(path) in msg and needle in msg and "\n" not in msg, msg
 
 
-def test_weights_that_overflow_to_nan_are_refused(tmp_path):
+def test_weights_that_overflow_float32_still_act_finitely(tmp_path):
+    # Inference runs in float64: within the loader's bounds (|w| <= 1e6, 16 layers of 4096) no
+    # product can overflow it, so weights that once gave inf - inf = NaN in float32 now act finitely.
     w0 = np.full((8, 15), 9e5, np.float32)  # within the magnitude bound, but 8 layers overflow float32
     layers = {"layer0.weight": w0, "layer0.bias": np.zeros(8, np.float32)}
     for k in range(1, 7):
@@ -322,8 +324,9 @@ def test_weights_that_overflow_to_nan_are_refused(tmp_path):
     path = tmp_path / "overflow.safetensors"
     save_file(layers, str(path), metadata={"format": FORMAT, "obs_dim": "15", "act_dim": "3",
                                             "action_scale_m": "0.1", "policy_hz": "30"})  # fmt: skip
-    with pytest.raises(PolicyError, match="not finite"):
-        MlpActor.load(path)
+    actor = MlpActor.load(path)
+    action = actor.act(np.ones((4, 15), np.float32))
+    assert np.isfinite(action).all() and np.abs(action).max() <= 1.0
 
 
 def test_eval_with_bad_profile_metadata_is_one_line(tmp_path):
