@@ -214,3 +214,19 @@ def test_exp_precision_shape_is_steepest_at_the_centre_and_never_flat():
     np.testing.assert_allclose(r, 50 * np.exp(-np.array([0.0, 0.5, 1.0, 10.0])), rtol=1e-6)
     assert r[0] - r[1] > r[1] - r[2] > 0  # the first centimetre costs the most
     assert r[3] > 0  # far landings still beat the linear shape's flat zero
+
+
+def test_action_cost_charges_the_squared_clipped_action():
+    env = EnvConfig(reward=RewardConfig(action_k=0.1))
+    world = World(env, n=3)
+    world.reset(seeds=np.arange(3, dtype=np.uint64))
+    world.pos[:] = world.pad.pos + np.array([0.0, 0.0, 0.5])
+    world.vel[:] = world.pad.vel
+    d = np.linalg.norm(world.pad.pos - world.pos, axis=1)
+    action = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [5.0, -5.0, 0.0]])  # the last clips to (1, -1, 0)
+    r = landing_reward(world, d, env.reward, action)
+    free = landing_reward(world, d, env.reward)  # no action given: no cost
+    assert r[0] == pytest.approx(free[0])
+    shaped = np.arctanh(free.astype(np.float64))
+    np.testing.assert_allclose(np.arctanh(r[1:].astype(np.float64)), shaped[1:] - 0.1 * np.array([1.0, 2.0]),
+                               atol=1e-5)  # fmt: skip

@@ -219,6 +219,9 @@ class RewardConfig(_Strict):
         0.0, description="per-step cost per m of horizontal offset while within centring_height_m above the pad top"
     )
     centring_height_m: float = Field(0.3, gt=0, le=MAX_DISTANCE_M, description="where the centring cost applies")
+    action_k: RewardConst = Field(
+        0.0, description="per-step cost of the squared action norm (a residual that does not help stays at 0)"
+    )
     crash_penalty: RewardConst = Field(-50.0, description="terminal reward on a crash (worse than any run of steps)")
 
 

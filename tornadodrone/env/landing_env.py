@@ -119,7 +119,7 @@ class TornadoLandingEnv(gym.Env):
         w = self.world
         a = np.asarray(action, dtype=np.float64).reshape(1, 3)
         w.step(env_action_target(self._meas.drone_pos, a, self._meas.raw_obs, self.cfg))  # from the measurement
-        reward = float(landing_reward(w, self._prev_d, self.cfg.reward)[0])
+        reward = float(landing_reward(w, self._prev_d, self.cfg.reward, a)[0])
         self._prev_d = pad_distance(w)
         terminated = bool(w.done[0])
         truncated = bool(w.step_k[0] >= self.cfg.max_policy_steps) and not terminated

@@ -12,7 +12,9 @@ training profile). With ``d`` the distance from the drone to the pad-top centre:
   speed_allow - d)`` penalises drone-vs-pad speed beyond an allowance that grows with distance;
   ``time_penalty`` (ours) makes hovering above the pad cost something, so landing pays;
   ``centring_k * lateral`` (ours) makes being off-centre cost something while within
-  ``centring_height_m`` above the pad top, so the drone centres before touchdown, not at it.
+  ``centring_height_m`` above the pad top, so the drone centres before touchdown, not at it;
+  ``action_k * |clip(action)|^2`` (ours) makes acting cost something, so a residual that does not
+  help its guidance law stays at 0.
   We read the paper's ``alpha (d_target - R)`` as progress between steps.
 * terminal steps: ``success_bonus * (1 - precision_weight * miss)`` on a landing, with
   ``miss = min(1, offset / scale)`` (``precision_shape: linear``) or ``1 - exp(-offset / scale)``
@@ -33,8 +35,9 @@ def pad_distance(world: World) -> np.ndarray:
     return np.linalg.norm(world.pad.pos - world.pos, axis=1)
 
 
-def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig) -> np.ndarray:
-    """Reward of the step just taken: (n,) float32."""
+def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig,
+                   action: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """Reward of the step just taken: (n,) float32; ``action`` (n, 3), the step's, for ``action_k``."""
     rel = world.pos - world.pad.pos
     d = np.linalg.norm(rel, axis=1)
     half = world.cfg.pad.size_m / 2
@@ -52,6 +55,8 @@ def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig) -
     if cfg.centring_k:
         close_above = (rel[:, 2] >= 0) & (rel[:, 2] < cfg.centring_height_m)
         shaped = shaped - cfg.centring_k * np.where(close_above, np.linalg.norm(rel[:, :2], axis=1), 0.0)
+    if cfg.action_k and action is not None:
+        shaped = shaped - cfg.action_k * np.sum(np.clip(action, -1.0, 1.0) ** 2, axis=1)
     r = np.where(d > cfg.far_m, np.tanh(cfg.gamma), np.tanh(shaped))
     scale = cfg.precision_scale_m or half
     if cfg.precision_shape == "exp":  # steepest at the centre, and still a slope for the moving pads' 3-4 cm

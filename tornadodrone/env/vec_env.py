@@ -65,7 +65,7 @@ class TornadoVecEnv(VecEnv):
     def step_wait(self):
         w = self.world
         w.step(env_action_target(self._meas.drone_pos, self._actions, self._meas.raw_obs, self.cfg))
-        rewards = landing_reward(w, self._prev_d, self.cfg.reward)
+        rewards = landing_reward(w, self._prev_d, self.cfg.reward, self._actions)
         terminated = w.done.copy()
         truncated = (w.step_k >= self.cfg.max_policy_steps) & ~terminated
         dones = terminated | truncated
