@@ -264,6 +264,13 @@ Controller = Literal["dsl", "crazyflie-pid"]
 ActionMode = Literal["offset", "residual"]
 
 
+# The guidance law's growing descend radius, shared by the agent's guidance and the baseline.
+RadiusPerSpeed = Annotated[
+    float, Field(ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)")
+]
+RadiusSpeedFloor = Annotated[float, Field(ge=0, le=100, description="... counting only the speed above this [m/s]")]
+
+
 class GuidanceConfig(_Strict):
     """The guidance law a ``residual`` action is added to: the baseline's, fed by the observation.
 
@@ -278,12 +285,8 @@ class GuidanceConfig(_Strict):
     max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone")
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
-    descend_radius_speed_s: float = Field(
-        0.0, ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)"
-    )
-    descend_radius_speed_above_mps: float = Field(
-        0.0, ge=0, le=100, description="... counting only the speed above this [m/s]"
-    )
+    descend_radius_speed_s: RadiusPerSpeed = 0.0
+    descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
 
@@ -378,8 +381,8 @@ class BaselineTuning(_Strict):
 
     lookahead_s: float | None = Field(None, ge=0, le=60)
     descend_radius_m: float | None = Field(None, gt=0, le=10)
-    descend_radius_speed_s: float | None = Field(None, ge=0, le=60)
-    descend_radius_speed_above_mps: float | None = Field(None, ge=0, le=100)
+    descend_radius_speed_s: RadiusPerSpeed | None = None
+    descend_radius_speed_above_mps: RadiusSpeedFloor | None = None
     descend_step_m: float | None = Field(None, gt=0, le=10)
 
 
@@ -392,12 +395,8 @@ class BaselineConfig(_Strict):
     max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone (keeps tilt sane)")
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.2, gt=0, le=10, description="descend only within this horizontal error")
-    descend_radius_speed_s: float = Field(
-        0.0, ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)"
-    )
-    descend_radius_speed_above_mps: float = Field(
-        0.0, ge=0, le=100, description="... counting only the speed above this [m/s]"
-    )
+    descend_radius_speed_s: RadiusPerSpeed = 0.0
+    descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")
     crazyflie_pid: BaselineTuning | None = Field(
