@@ -36,7 +36,8 @@ def cell(summary: dict) -> str:
 def run_table(episodes: int, seed: int, log=print, policy: Path = BUNDLED_POLICY, baseline: bool = True) -> str:
     """Evaluate every (scenario, controller, agent|baseline) and return the markdown table."""
     agent = Agent.load(policy)
-    columns = [(who, ctl) for who in ("agent", "baseline")[: 2 if baseline else 1] for ctl in CONTROLLERS]
+    who_runs = ("agent", "baseline") if baseline else ("agent",)
+    columns = [(who, ctl) for who in who_runs for ctl in CONTROLLERS]
     rows = []
     for name in TABLE_SCENARIOS:
         base_prof = load_profile(resolve_profile(name, "scenarios"))
