@@ -279,6 +279,11 @@ class GuidanceConfig(_Strict):
     ``descend_radius_speed_above_mps``); push down below ``final_height_m``; step at most
     ``max_step_m``. The defaults are the baseline's first crazyflie-pid tuning (round 2; the
     scenarios' ``baseline.crazyflie_pid`` holds the round-4 one).
+
+    The last two fields shape the residual, not the law: its scale falls linearly from
+    ``action_scale_m`` at ``residual_full_height_m`` above the pad top to
+    ``residual_fraction_at_pad`` of it at the top, so a network's small errors there move the
+    touchdown less. The defaults (1, 0) keep the full scale everywhere, as files before them had.
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
@@ -289,6 +294,12 @@ class GuidanceConfig(_Strict):
     descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
+    residual_fraction_at_pad: float = Field(
+        1.0, ge=0, le=1, description="fraction of action_scale_m a residual action has at the pad top (1: all of it)"
+    )
+    residual_full_height_m: float = Field(
+        0.0, ge=0, le=10, description="height above the pad top where the residual has all of action_scale_m again"
+    )
 
 
 # Each controller's physics rate and rotor lag when a profile leaves them unset. The DSL PID runs

@@ -4,10 +4,11 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
 
 * ``offset`` (the paper's): ``target = position + action_scale_m * clip(action, -1, 1)``, the
   measured drone position [m, world] moved by at most ``action_scale_m`` per axis;
-* ``residual``: ``target = guidance + action_scale_m * clip(action, -1, 1)``, where ``guidance``
-  is the baseline's guidance law (:func:`guidance_target`) applied to what the observation
-  already holds: the measured pad position and the pad-velocity estimate. Action 0 flies the
-  guidance law; the agent learns the correction.
+* ``residual``: ``target = guidance + f * action_scale_m * clip(action, -1, 1)``, where
+  ``guidance`` is the baseline's guidance law (:func:`guidance_target`) applied to what the
+  observation already holds: the measured pad position and the pad-velocity estimate, and
+  ``f`` (:func:`residual_fraction`, 1 unless the guidance constants say otherwise) shrinks the
+  residual close above the pad. Action 0 flies the guidance law; the agent learns the correction.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
 actions through :func:`action_target`.
@@ -105,7 +106,22 @@ def action_target(
     pad_pos = pos2 + raw2[:, _PAD_REL_POS]
     pad_vel = raw2[:, _PAD_REL_VEL] + raw2[:, _VEL]
     base = guidance_target(pos2, pad_pos, pad_vel, guidance)
-    return base.reshape(np.shape(pos_m)) + offset
+    fraction = residual_fraction(pos2[:, 2] - pad_pos[:, 2], guidance)[:, None]
+    return (base + fraction * np.atleast_2d(offset)).reshape(np.shape(pos_m))
+
+
+def residual_fraction(height_m: np.ndarray, guidance: GuidanceConstants) -> np.ndarray:
+    """Fraction (n,) of ``action_scale_m`` a residual action has at ``height_m`` (n,) [m] above the pad top.
+
+    ``residual_fraction_at_pad`` at or below the top, rising linearly to 1 at
+    ``residual_full_height_m`` (0: 1 everywhere). Constants without these fields (the baseline's)
+    give 1.
+    """
+    at_pad = getattr(guidance, "residual_fraction_at_pad", 1.0)
+    full_m = getattr(guidance, "residual_full_height_m", 0.0)
+    if full_m <= 0 or at_pad >= 1:
+        return np.ones_like(height_m)
+    return at_pad + (1.0 - at_pad) * np.clip(height_m / full_m, 0.0, 1.0)
 
 
 def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig) -> np.ndarray:
