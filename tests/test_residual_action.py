@@ -92,21 +92,25 @@ def test_residual_target_is_the_guidance_target_plus_the_scaled_action():
         action_target(m.drone_pos, action, 0.15, "residual")
 
 
-def test_residual_shrinks_linearly_close_above_the_pad_and_the_file_carries_it(tmp_path):
-    g = GuidanceConfig(residual_fraction_at_pad=0.2, residual_full_height_m=0.2)
-    pad = np.zeros((4, 3))
-    drone = np.array([[0.0, 0, -0.01], [0, 0, 0.0], [0, 0, 0.1], [0, 0, 0.5]])
+def test_horizontal_residual_is_off_over_a_still_pad_and_the_file_carries_the_gate(tmp_path):
+    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15)
+    drone = np.zeros((4, 3))
+    drone[:, 2] = 0.3
     raw = np.zeros((4, 15))
-    raw[:, 9:12] = pad - drone  # the pad relative to the drone; both still
-    base = guidance_target(drone, pad, np.zeros((4, 3)), g)
-    got = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, g)
-    np.testing.assert_allclose((got - base)[:, 0], [0.02, 0.02, 0.06, 0.1], atol=1e-12)
-    # the defaults keep the whole scale everywhere, as files without the fields had
+    raw[:, 9:12] = -drone  # the pad at the origin, relative to the drone
+    raw[:, 12] = [0.0, 0.05, 0.1, 0.4]  # pad x velocity [m/s] relative to the still drone
+    pad_vel = raw[:, 12:15].copy()
+    base = guidance_target(drone, np.zeros((4, 3)), pad_vel, g)
+    residual = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, g) - base
+    np.testing.assert_allclose(residual[:, 0], [0.0, 0.0, 0.05, 0.1], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 1], residual[:, 0], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 2], 0.1, atol=1e-12)  # z keeps all of it
+    # the defaults keep the whole scale at every speed, as files without the fields had
     full = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, GuidanceConfig())
-    np.testing.assert_allclose(full - guidance_target(drone, pad, np.zeros((4, 3)), GuidanceConfig()), 0.1)
-    prof = residual_profile(residual_fraction_at_pad=0.2, residual_full_height_m=0.2)
+    np.testing.assert_allclose(full - guidance_target(drone, np.zeros((4, 3)), pad_vel, GuidanceConfig()), 0.1)
+    prof = residual_profile(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15)
     zero_actor(prof).save(tmp_path / "a.safetensors")
-    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_fraction_at_pad == 0.2
+    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_full_mps == 0.15
 
 
 def test_the_baseline_flies_the_same_guidance_law():

@@ -280,10 +280,11 @@ class GuidanceConfig(_Strict):
     ``max_step_m``. The defaults are the baseline's first crazyflie-pid tuning (round 2; the
     scenarios' ``baseline.crazyflie_pid`` holds the round-4 one).
 
-    The last two fields shape the residual, not the law: its scale falls linearly from
-    ``action_scale_m`` at ``residual_full_height_m`` above the pad top to
-    ``residual_fraction_at_pad`` of it at the top, so a network's small errors there move the
-    touchdown less. The defaults (1, 0) keep the full scale everywhere, as files before them had.
+    The last two fields shape the residual, not the law: its x and y parts are scaled by 0 at or
+    below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to 1 at
+    ``residual_xy_full_mps`` (measured, round 5: the bundled network's horizontal residual costs
+    1 cm on a still pad and is what lands the moving ones). The defaults (0, 0) keep the full
+    scale at every speed, as files before them had.
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
@@ -294,11 +295,11 @@ class GuidanceConfig(_Strict):
     descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
-    residual_fraction_at_pad: float = Field(
-        1.0, ge=0, le=1, description="fraction of action_scale_m a residual action has at the pad top (1: all of it)"
+    residual_xy_still_mps: float = Field(
+        0.0, ge=0, le=100, description="at or below this estimated pad speed the residual moves the target only in z"
     )
-    residual_full_height_m: float = Field(
-        0.0, ge=0, le=10, description="height above the pad top where the residual has all of action_scale_m again"
+    residual_xy_full_mps: float = Field(
+        0.0, ge=0, le=100, description="from this pad speed on the residual has all of action_scale_m in x and y"
     )
 
 

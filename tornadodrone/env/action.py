@@ -7,8 +7,9 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
 * ``residual``: ``target = guidance + f * action_scale_m * clip(action, -1, 1)``, where
   ``guidance`` is the baseline's guidance law (:func:`guidance_target`) applied to what the
   observation already holds: the measured pad position and the pad-velocity estimate, and
-  ``f`` (:func:`residual_fraction`, 1 unless the guidance constants say otherwise) shrinks the
-  residual close above the pad. Action 0 flies the guidance law; the agent learns the correction.
+  ``f`` (per axis: :func:`residual_xy_fraction` in x and y, 1 in z; 1 unless the guidance
+  constants say otherwise) keeps the horizontal residual off over a still pad. Action 0 flies
+  the guidance law; the agent learns the correction.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
 actions through :func:`action_target`.
@@ -106,22 +107,24 @@ def action_target(
     pad_pos = pos2 + raw2[:, _PAD_REL_POS]
     pad_vel = raw2[:, _PAD_REL_VEL] + raw2[:, _VEL]
     base = guidance_target(pos2, pad_pos, pad_vel, guidance)
-    fraction = residual_fraction(pos2[:, 2] - pad_pos[:, 2], guidance)[:, None]
+    fraction = np.ones_like(base)
+    fraction[:, :2] = residual_xy_fraction(np.linalg.norm(pad_vel[:, :2], axis=1), guidance)[:, None]
     return (base + fraction * np.atleast_2d(offset)).reshape(np.shape(pos_m))
 
 
-def residual_fraction(height_m: np.ndarray, guidance: GuidanceConstants) -> np.ndarray:
-    """Fraction (n,) of ``action_scale_m`` a residual action has at ``height_m`` (n,) [m] above the pad top.
+def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConstants) -> np.ndarray:
+    """Fraction (n,) of ``action_scale_m`` the x and y residual has at ``pad_speed_mps`` (n,) [m/s].
 
-    ``residual_fraction_at_pad`` at or below the top, rising linearly to 1 at
-    ``residual_full_height_m`` (0: 1 everywhere). Constants without these fields (the baseline's)
-    give 1.
+    0 at or below ``residual_xy_still_mps``, 1 from ``residual_xy_full_mps`` on, linear between
+    (both 0, the default: 1 everywhere). Constants without these fields (the baseline's) give 1.
     """
-    at_pad = getattr(guidance, "residual_fraction_at_pad", 1.0)
-    full_m = getattr(guidance, "residual_full_height_m", 0.0)
-    if full_m <= 0 or at_pad >= 1:
-        return np.ones_like(height_m)
-    return at_pad + (1.0 - at_pad) * np.clip(height_m / full_m, 0.0, 1.0)
+    still = getattr(guidance, "residual_xy_still_mps", 0.0)
+    full = max(getattr(guidance, "residual_xy_full_mps", 0.0), still)
+    if full <= 0:
+        return np.ones_like(pad_speed_mps)
+    if full == still:
+        return (pad_speed_mps > still).astype(float)
+    return np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
 
 
 def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig) -> np.ndarray:
