@@ -38,7 +38,9 @@ def test_bundled_agent_flies_with_what_it_was_trained_with():
     agent = Agent.load(BUNDLED_POLICY)
     trained = yaml.safe_load(agent.actor.meta["profile"])["env"]
     assert agent.action_scale_m == trained["action_scale_m"] and agent.action_mode == trained["action_mode"]
-    assert agent.guidance == GuidanceConfig(**trained["guidance"])
+    # the guidance flown is the trained one with the changes its card records (set_guidance.py), no other
+    changed = {k: v["now"] for change in agent.actor.card.get("guidance_changes", []) for k, v in change.items()}
+    assert agent.guidance == GuidanceConfig(**{**trained["guidance"], **changed})
     assert agent.policy_hz == 30
     assert agent.observation == ObservationConfig(**trained["observation"])
     assert agent.describe()["action_scale_m"] == agent.action_scale_m
