@@ -33,8 +33,7 @@ evaluation:
   seed: 1
 baseline:                  # the section's own constants (the defaults) fly with dsl
   crazyflie_pid:           # tuned for crazyflie-pid: scripts/tune_baseline.py --radius-speed 0:0,0.45:0,4:0.5, 60 episodes per
-    lookahead_s: 0.55      # motion family, seed 5 (success 1.000 over spl/lmpl/cmpl/ctl, mean offset 2.31 cm at 0.5 s; the
-    descend_radius_m: 0.1  # fixed radius of before, lookahead 0.3, radius 0.25: 0.996, 4.52 cm), refined in round 5 around
-                           # the optimum (lookahead 0.45/0.55/0.65, radius 0.05-0.15, step 0.1/0.15): 0.55 s, 2.07 cm
+    lookahead_s: 0.5       # motion family, seed 5 (success 1.000 over spl/lmpl/cmpl/ctl, mean offset 2.31 cm; the fixed
+    descend_radius_m: 0.1  # radius of before, lookahead 0.3, radius 0.25: 0.996, 4.52 cm)
     descend_radius_speed_s: 0.45   # the radius grows by 0.45 s x the filtered pad speed
     descend_step_m: 0.15
