@@ -161,6 +161,7 @@ def test_an_old_actor_file_acts_in_offset_mode(tmp_path):
         ({"action_mode": "teleport"}, "action_mode"),
         ({"guidance": "{not json"}, "guidance is not JSON"),
         ({"guidance": json.dumps({"lookahead_s": -1})}, "guidance"),
+        ({"guidance": json.dumps({"residual_xy_still_mps": 0.1})}, "residual_xy_full_mps .* at least"),
     ],
 )
 def test_a_bad_action_contract_is_refused_in_one_line(tmp_path, change, match):

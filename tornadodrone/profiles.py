@@ -302,6 +302,13 @@ class GuidanceConfig(_Strict):
         0.0, ge=0, le=100, description="from this pad speed on the residual has all of action_scale_m in x and y"
     )
 
+    @model_validator(mode="after")
+    def _gate_rises(self) -> GuidanceConfig:
+        if self.residual_xy_full_mps < self.residual_xy_still_mps:
+            raise ValueError(f"residual_xy_full_mps ({self.residual_xy_full_mps}) must be at least "
+                             f"residual_xy_still_mps ({self.residual_xy_still_mps})")  # fmt: skip
+        return self
+
 
 # Each controller's physics rate and rotor lag when a profile leaves them unset. The DSL PID runs
 # at gym-pybullet-drones' cf2x rate with today's instant rotors; the firmware PID at its stabilizer's
