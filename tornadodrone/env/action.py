@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from tornadodrone.profiles import EnvConfig
+from tornadodrone.profiles import EnvConfig, GuidanceConfig
 
 # Rows of the observation's raw components (env.observation's table) the residual mode reads.
 _VEL, _PAD_REL_POS, _PAD_REL_VEL = slice(3, 6), slice(9, 12), slice(12, 15)
@@ -80,7 +80,7 @@ def action_target(
     action_scale_m: float,
     mode: str = "offset",
     raw_obs: np.ndarray | None = None,
-    guidance: GuidanceConstants | None = None,
+    guidance: GuidanceConfig | None = None,
 ) -> np.ndarray:
     """PID target positions for ``action``.
 
@@ -112,14 +112,13 @@ def action_target(
     return (base + fraction * np.atleast_2d(offset)).reshape(np.shape(pos_m))
 
 
-def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConstants) -> np.ndarray:
+def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
     """Fraction (n,) of ``action_scale_m`` the x and y residual has at ``pad_speed_mps`` (n,) [m/s].
 
-    0 at or below ``residual_xy_still_mps``, 1 from ``residual_xy_full_mps`` on, linear between
-    (both 0, the default: 1 everywhere). Constants without these fields (the baseline's) give 1.
+    0 at or below ``residual_xy_still_mps``, 1 from ``residual_xy_full_mps`` on (which
+    ``GuidanceConfig`` keeps at or above it), linear between; both 0, the default: 1 everywhere.
     """
-    still = getattr(guidance, "residual_xy_still_mps", 0.0)
-    full = max(getattr(guidance, "residual_xy_full_mps", 0.0), still)
+    still, full = guidance.residual_xy_still_mps, guidance.residual_xy_full_mps
     if full <= 0:
         return np.ones_like(pad_speed_mps)
     if full == still:

@@ -1,4 +1,6 @@
-"""cmp.py EPISODES SEED ACTOR... : agent per scenario (crazyflie-pid), baseline once."""
+"""cmp.py EPISODES SEED ACTOR... [--no-baseline] [SCEN,SCEN,...]: agent per scenario (crazyflie-pid), baseline once.
+
+An argument with a comma picks the scenarios (default: the results table's ten)."""
 import sys, sys as _s
 _s.path.insert(0, "/work/main/scripts")
 from results_table import TABLE_SCENARIOS
@@ -7,8 +9,9 @@ from tornadodrone.evaluation.runner import run_scenario
 from tornadodrone.policy import Agent
 from tornadodrone.profiles import load_profile, resolve_profile
 eps, seed = int(sys.argv[1]), int(sys.argv[2])
-actors = [a for a in sys.argv[3:] if not a.startswith("--")]
-scen = [s for s in TABLE_SCENARIOS]
+actors = [a for a in sys.argv[3:] if not a.startswith("--") and "," not in a]
+picked = [a.upper().split(",") for a in sys.argv[3:] if "," in a]
+scen = [s for s in TABLE_SCENARIOS if not picked or s.upper() in picked[0]]
 hdr = f"{'scenario':14s} " + " ".join(f"{a.split('/')[-3][-1]+a.split('/')[-1][:12]:>18s}" for a in actors) + "          baseline"
 print(hdr, flush=True)
 agents = [Agent.load(a) for a in actors]
