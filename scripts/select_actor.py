@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -28,11 +29,16 @@ from tornadodrone.policy.train import EVAL_SEED  # noqa: E402
 from tornadodrone.profiles import load_profile, resolve_profile  # noqa: E402
 
 REPORTED_SEED = 1
+T = TypeVar("T")
 
 
 def score(path: Path, episodes: int, seed: int) -> tuple[float, float, dict[str, tuple[float, float]]]:
-    """(mean success, mean offset cm, per scenario (success, offset cm)) of one actor."""
-    agent = Agent.load(path)
+    """(mean success, mean offset cm, per scenario (success, offset cm)) of one actor file."""
+    return score_agent(Agent.load(path), episodes, seed)
+
+
+def score_agent(agent: Agent, episodes: int, seed: int) -> tuple[float, float, dict[str, tuple[float, float]]]:
+    """:func:`score` of a loaded agent (its guidance as it is now)."""
     per = {}
     for name in TABLE_SCENARIOS:
         prof = agent.fit(load_profile(resolve_profile(name, "scenarios")))
@@ -41,6 +47,15 @@ def score(path: Path, episodes: int, seed: int) -> tuple[float, float, dict[str,
     success = float(np.mean([v[0] for v in per.values()]))
     offset = float(np.nanmean([v[1] for v in per.values()]))
     return success, offset, per
+
+
+def choose(results: list[tuple[float, float, T]], episodes: int, tie_episodes: int) -> tuple[float, float, T]:
+    """The chosen (success, offset, item): the highest mean success, where successes at most
+    ``tie_episodes`` episodes (over ``episodes`` per table scenario) short of the best tie; among the
+    tied, the smallest mean offset (the first listed on a further tie)."""
+    tol = tie_episodes / (episodes * len(TABLE_SCENARIOS)) + 1e-12
+    top = max(r[0] for r in results)
+    return min((r for r in results if r[0] >= top - tol), key=lambda r: r[1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,14 +75,12 @@ def main(argv: list[str] | None = None) -> int:
             success, offset, per = score(path, args.episodes, args.seed)
             cells = " ".join(f"{k} {100 * v[0]:.0f}%/{v[1]:.2f}" for k, v in per.items())
             print(f"{path}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}", flush=True)
-            results.append((-success, offset, str(path)))
+            results.append((success, offset, str(path)))
     except BadInputError as exc:
         print(str(exc), file=sys.stderr)
         return 2
-    tol = args.tie_episodes / (args.episodes * len(TABLE_SCENARIOS)) + 1e-12
-    top = max(-r[0] for r in results)
-    best = min((r for r in results if -r[0] >= top - tol), key=lambda r: r[1])
-    print(f"chosen: {best[2]} (success {-100 * best[0]:.2f} %, offset {best[1]:.2f} cm; "
+    success, offset, chosen = choose(results, args.episodes, args.tie_episodes)
+    print(f"chosen: {chosen} (success {100 * success:.2f} %, offset {offset:.2f} cm; "
           f"{args.episodes} episodes per scenario, seed {args.seed})")  # fmt: skip
     return 0
 

@@ -37,8 +37,10 @@ def set_guidance(src: Path, dst: Path, changes: dict[str, float]) -> GuidanceCon
     actor = agent.actor
     card = actor.card
     log = card.get("guidance_changes", [])
-    log.append({k: {"trained_with": getattr(old, k), "now": v} for k, v in new.model_dump().items()
-                if v != getattr(old, k)})  # fmt: skip
+    change = {k: {"trained_with": getattr(old, k), "now": v}
+              for k, v in new.model_dump().items() if v != getattr(old, k)}  # fmt: skip
+    if change:  # the same law again is a copy, with nothing to record
+        log.append(change)
     actor.meta = {**actor.meta, "guidance": json.dumps(new.model_dump(mode="json")), "card": json.dumps(card | {
         "guidance_changes": log})}  # fmt: skip
     actor.save(dst)

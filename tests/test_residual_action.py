@@ -73,6 +73,28 @@ def test_descend_radius_grows_with_the_pad_speed():
     assert default.descend_radius_speed_s == 0.0 and default.descend_radius_speed_above_mps == 0.0  # old files
 
 
+def test_descend_lookahead_measures_the_radius_from_the_pad_not_the_aim_point():
+    # a drone trailing its aim point as a PID trails a ramp: right over a pad running at 0.46 m/s,
+    # 0.23 m behind the aim point 0.5 s ahead
+    aim = GuidanceConfig(lookahead_s=0.5, descend_radius_m=0.1)
+    drone, pad, vel = np.array([[0.0, 0.0, 0.85]]), np.array([[0.0, 0.0, 0.5]]), np.array([[0.46, 0.0, 0.0]])
+    assert guidance_target(drone, pad, vel, aim)[0, 2] == pytest.approx(0.85)  # outside 0.1 m of the aim point
+    over = aim.model_copy(update={"descend_lookahead_s": 0.1})  # the pad 0.1 s ahead: 4.6 cm away
+    t = guidance_target(drone, pad, vel, over)
+    assert t[0, 2] < 0.85 - 0.05 and t[0, 0] == pytest.approx(guidance_target(drone, pad, vel, aim)[0, 0])  # same aim
+    # unset is the aim point, as every file before the field; the baseline's section has it too
+    assert GuidanceConfig().descend_lookahead_s is None
+    same = aim.model_copy(update={"descend_lookahead_s": 0.5})
+    np.testing.assert_array_equal(guidance_target(drone, pad, vel, same), guidance_target(drone, pad, vel, aim))
+    prof = load_profile(resolve_scenarios("lmpl")[0])
+    assert prof.baseline.descend_lookahead_s is None
+    tuned = Profile.model_validate({"env": {"controller": "crazyflie-pid"},
+                                    "baseline": {"crazyflie_pid": {"descend_lookahead_s": 0.1}}})  # fmt: skip
+    assert tuned.baseline.descend_lookahead_s == 0.1
+    with pytest.raises(ValueError, match="greater than or equal to 0"):
+        GuidanceConfig(descend_lookahead_s=-0.1)
+
+
 def test_residual_target_is_the_guidance_target_plus_the_scaled_action():
     prof = load_profile(resolve_scenarios("lmpl")[0])
     world = World(prof.env, n=5)

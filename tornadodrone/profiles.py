@@ -269,6 +269,10 @@ RadiusPerSpeed = Annotated[
     float, Field(ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)")
 ]
 RadiusSpeedFloor = Annotated[float, Field(ge=0, le=100, description="... counting only the speed above this [m/s]")]
+DescendLookahead = Annotated[
+    float | None,
+    Field(ge=0, le=60, description="measure the radius from where the pad will be this far ahead (unset: lookahead_s)"),
+]
 
 
 class GuidanceConfig(_Strict):
@@ -276,9 +280,10 @@ class GuidanceConfig(_Strict):
 
     Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
     within ``descend_radius_m`` (plus ``descend_radius_speed_s`` times the pad's speed above
-    ``descend_radius_speed_above_mps``); push down below ``final_height_m``; step at most
-    ``max_step_m``. The defaults are the baseline's first crazyflie-pid tuning (round 2; the
-    scenarios' ``baseline.crazyflie_pid`` holds the round-4 one).
+    ``descend_radius_speed_above_mps``) of where it will be ``descend_lookahead_s`` ahead (unset:
+    the aim point); push down below ``final_height_m``; step at most ``max_step_m``. The defaults
+    are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
+    holds the round-4 one).
 
     The last two fields shape the residual, not the law: its x and y parts are scaled by 0 at or
     below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to 1 at
@@ -293,6 +298,7 @@ class GuidanceConfig(_Strict):
     descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
     descend_radius_speed_s: RadiusPerSpeed = 0.0
     descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
+    descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
     residual_xy_still_mps: float = Field(
@@ -402,6 +408,7 @@ class BaselineTuning(_Strict):
     descend_radius_m: float | None = Field(None, gt=0, le=10)
     descend_radius_speed_s: RadiusPerSpeed | None = None
     descend_radius_speed_above_mps: RadiusSpeedFloor | None = None
+    descend_lookahead_s: DescendLookahead = None
     descend_step_m: float | None = Field(None, gt=0, le=10)
 
 
@@ -416,6 +423,7 @@ class BaselineConfig(_Strict):
     descend_radius_m: float = Field(0.2, gt=0, le=10, description="descend only within this horizontal error")
     descend_radius_speed_s: RadiusPerSpeed = 0.0
     descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
+    descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")
     crazyflie_pid: BaselineTuning | None = Field(

@@ -36,6 +36,7 @@ class GuidanceConstants(Protocol):
     descend_radius_m: float
     descend_radius_speed_s: float
     descend_radius_speed_above_mps: float
+    descend_lookahead_s: float | None
     descend_step_m: float
     final_height_m: float
 
@@ -46,10 +47,11 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
 
     Over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m`` above it;
     within ``descend_radius_m + descend_radius_speed_s * max(0, |pad xy velocity| -
-    descend_radius_speed_above_mps)`` horizontally,
-    ``descend_step_m`` below the drone, and below ``final_height_m`` 5 cm under the pad top. The
-    step from the drone is capped at ``max_step_m``. (The speed term lets a fast pad be landed on:
-    a drone chasing the predicted pad with a capped step stays outside a fixed radius of it.)
+    descend_radius_speed_above_mps)`` horizontally of the pad ``descend_lookahead_s`` ahead
+    (unset: of the aim point), ``descend_step_m`` below the drone, and below ``final_height_m``
+    5 cm under the pad top. The step from the drone is capped at ``max_step_m``. (A drone chasing
+    the aim point trails it by about its PID's lag, v / 2 s on the firmware's: the speed term, or
+    a descend lookahead shorter than ``lookahead_s``, lets a fast pad be landed on.)
 
     Args:
         drone_pos_m: (n, 3) [m, world] measured drone position.
@@ -61,7 +63,9 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
         (n, 3) [m, world] target positions.
     """
     pad = pad_pos_m + g.lookahead_s * pad_vel_mps
-    dist_xy = np.linalg.norm(pad[:, :2] - drone_pos_m[:, :2], axis=1)
+    check_s = g.lookahead_s if g.descend_lookahead_s is None else g.descend_lookahead_s
+    check = pad_pos_m[:, :2] + check_s * pad_vel_mps[:, :2]
+    dist_xy = np.linalg.norm(check - drone_pos_m[:, :2], axis=1)
     height = drone_pos_m[:, 2] - pad_pos_m[:, 2]
     pad_z = pad_pos_m[:, 2]
     descend_z = np.where(height < g.final_height_m, pad_z - 0.05, drone_pos_m[:, 2] - g.descend_step_m)

@@ -1,0 +1,126 @@
+"""Tune a trained residual actor's guidance law on a selection seed: `python scripts/tune_guidance.py ACTOR OUT`.
+
+The last step of the bundled agent's recipe (README, "The agent"). The network is kept; the
+constants of the law its residual is added to are chosen by grid: every combination of
+``--grid FIELD=V1,V2,...`` (repeatable; a field given once replaces the default grid's entry for
+it; one value fixes it), plus the actor's own guidance, flies every scenario of the results table
+for ``--episodes`` episodes of ``--seed``. The rule is ``select_actor.py``'s: the highest mean
+success, successes at most ``--tie-episodes`` episodes short of the best counting as tied, then
+the smallest mean touchdown offset. ``OUT`` is written as ``set_guidance.py`` writes (the card's
+``guidance_changes`` says what changed from what); the choice is printed with every candidate's
+line. Measured reason (round 6): one guidance does not fit every seed of ``tornado.yaml``; round
+5's lands seed 2's chases 47 % of the time where radius 0.15 m instead of 0.1 lands them 99 %
+(100 episodes, seed 2000).
+Bad input: one line on stderr, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from pydantic import ValidationError  # noqa: E402
+from select_actor import REPORTED_SEED, choose, score_agent  # noqa: E402
+from set_guidance import set_guidance  # noqa: E402
+
+from tornadodrone.errors import BadInputError  # noqa: E402
+from tornadodrone.policy import Agent  # noqa: E402
+from tornadodrone.policy.train import EVAL_SEED  # noqa: E402
+from tornadodrone.profiles import GuidanceConfig  # noqa: E402
+
+# The law's descend check measured from the pad a short time ahead instead of from the aim point,
+# so no radius growth with speed is needed to land a chase (round 6, seed 7, 100 episodes: seed 1's
+# network at lookahead 0.55 s, radius 0.07 m from the pad 0.1 s ahead lands LMPL 2.04 cm and CHASE
+# 99 % at 2.28 cm; at the re-tuned baseline's law, radius 0.1 m + 0.45 s x pad speed from the aim
+# point, 3.33 cm and 99 % at 5.39 cm), and the gate that keeps the horizontal residual off over a
+# still pad (round 5: SPL 1.48 -> 0.48 cm on the bundled network).
+DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
+    "lookahead_s": (0.5, 0.55, 0.6),
+    "descend_radius_m": (0.07, 0.1),
+    "descend_lookahead_s": (0.0, 0.05, 0.1),
+    "descend_radius_speed_s": (0.0,),
+    "residual_xy_still_mps": (0.03,),
+    "residual_xy_full_mps": (0.08,),
+}
+
+
+def parse_grid(entries: list[str]) -> dict[str, tuple[float | None, ...]]:
+    """``DEFAULT_GRID`` with each ``FIELD=V1,V2`` entry replacing its field (``none``: unset, for a
+    field that may be unset); BadInputError on a bad one."""
+    grid = dict(DEFAULT_GRID)
+    for entry in entries:
+        key, sep, values = entry.partition("=")
+        if not sep or key not in GuidanceConfig.model_fields:
+            raise BadInputError(f"--grid {entry!r}: expected FIELD=V1,V2,... with FIELD one of "
+                                f"{', '.join(GuidanceConfig.model_fields)}")  # fmt: skip
+        try:
+            grid[key] = tuple(None if v.strip().lower() == "none" else float(v) for v in values.split(","))
+        except ValueError:
+            raise BadInputError(f"--grid {entry!r}: {values!r} is not a comma-separated list of numbers") from None
+    return grid
+
+
+def candidates(base: GuidanceConfig, grid: dict[str, tuple[float | None, ...]]) -> list[GuidanceConfig]:
+    """``base`` first, then each grid combination that is a valid law and differs from it."""
+    out = [base]
+    for combo in itertools.product(*grid.values()):
+        try:
+            g = GuidanceConfig.model_validate({**base.model_dump(), **dict(zip(grid, combo, strict=True))})
+        except ValidationError as exc:
+            raise BadInputError(f"--grid {dict(zip(grid, combo, strict=True))}: {exc.errors()[0]['msg']}") from None
+        if g not in out:
+            out.append(g)
+    return out
+
+
+def describe(g: GuidanceConfig, base: GuidanceConfig) -> str:
+    changed = {k: v for k, v in g.model_dump().items() if v != getattr(base, k)}
+    return " ".join(f"{k}={'none' if v is None else f'{v:g}'}" for k, v in changed.items()) or "as trained"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("actor", type=Path)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=2000)
+    ap.add_argument("--tie-episodes", type=int, default=1, help="successes this many episodes apart are tied")
+    ap.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2", help="replace one field's values")
+    args = ap.parse_args(argv)
+    if args.seed in (EVAL_SEED, REPORTED_SEED):
+        print(f"--seed {args.seed}: the selection seed must differ from the training evaluation's "
+              f"({EVAL_SEED}) and the reported one ({REPORTED_SEED})", file=sys.stderr)  # fmt: skip
+        return 2
+    try:
+        agent = Agent.load(args.actor)
+        if agent.action_mode != "residual":
+            raise BadInputError(f"{args.actor}: acts in {agent.action_mode} mode; "
+                                "only a residual actor has a guidance law")  # fmt: skip
+        base = agent.guidance
+        results = []
+        for g in candidates(base, parse_grid(args.grid)):
+            agent.guidance = g
+            success, offset, per = score_agent(agent, args.episodes, args.seed)
+            cells = " ".join(f"{k} {100 * v[0]:.0f}%/{v[1]:.2f}" for k, v in per.items())
+            print(f"{describe(g, base)}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}", flush=True)
+            results.append((success, offset, g))
+        success, offset, best = choose(results, args.episodes, args.tie_episodes)
+        changes = {k: v for k, v in best.model_dump().items() if v != getattr(base, k)}
+        set_guidance(args.actor, args.out, changes)
+    except BadInputError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{args.out}: cannot write ({exc.strerror or exc})", file=sys.stderr)
+        return 2
+    print(f"chosen: {describe(best, base)} (success {100 * success:.2f} %, offset {offset:.2f} cm; "
+          f"{args.episodes} episodes per scenario, seed {args.seed}) -> {args.out}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""scripts/tune_guidance.py: a trained network's guidance law chosen on a selection seed, and the rule it shares."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import V1_POLICY
+
+from tornadodrone.policy import BUNDLED_POLICY, Agent
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+sys.path.insert(0, str(SCRIPTS))
+
+from select_actor import choose  # noqa: E402
+from tune_guidance import candidates, parse_grid  # noqa: E402
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(SCRIPTS / "tune_guidance.py"), *args]
+    return subprocess.run(cmd, capture_output=True, text=True, check=False)
+
+
+def test_success_comes_first_then_the_offset_within_one_episode():
+    # 10 scenarios x 100 episodes: one episode is 0.001 of mean success
+    results = [(0.990, 1.0, "lands less"), (0.999, 3.0, "tied, far"), (1.000, 2.5, "best, far"), (0.9995, 2.0, "tied")]
+    assert choose(results, episodes=100, tie_episodes=1)[2] == "tied"
+    assert choose(results, episodes=100, tie_episodes=0)[2] == "best, far"
+    assert choose(results, episodes=100, tie_episodes=20)[2] == "lands less"
+
+
+def test_the_grid_keeps_the_trained_law_first_and_refuses_a_bad_entry():
+    base = Agent.load(BUNDLED_POLICY).guidance
+    grid = parse_grid(["lookahead_s=0.4,0.5", "descend_radius_m=0.1",
+                       f"descend_radius_speed_s={base.descend_radius_speed_s}",
+                       f"residual_xy_still_mps={base.residual_xy_still_mps}",
+                       f"residual_xy_full_mps={base.residual_xy_full_mps}"])  # fmt: skip
+    found = candidates(base, grid)
+    assert found[0] == base and len(found) == len(set(map(repr, found)))  # the trained law once, first
+    assert {g.lookahead_s for g in found} == {base.lookahead_s, 0.4, 0.5}
+    for entry, word in [("radius=0.1", "FIELD one of"), ("lookahead_s=0.4,far", "not a comma-separated")]:
+        with pytest.raises(ValueError, match=word):
+            parse_grid([entry])
+
+
+@pytest.mark.slow
+def test_writes_the_chosen_law_with_the_same_network_and_says_what_changed(tmp_path):
+    out = tmp_path / "tuned.safetensors"
+    res = run(str(BUNDLED_POLICY), str(out), "--episodes", "2", "--grid", "lookahead_s=0.3",
+              "--grid", "descend_radius_m=0.3")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.strip().splitlines()
+    assert lines[0].startswith("as trained: success") and lines[1].startswith("lookahead_s=0.3 descend_radius_m=0.3")
+    assert "CHASE-WD-8500" in lines[0] and lines[-1].startswith("chosen: ")
+    before, after = Agent.load(BUNDLED_POLICY), Agent.load(out)
+    obs = np.random.default_rng(0).uniform(-1, 1, (8, 15)).astype(np.float32)
+    np.testing.assert_array_equal(after.act(obs), before.act(obs))
+    chosen = lines[-1].removeprefix("chosen: ").split(" (")[0]
+    if chosen == "as trained":
+        assert after.guidance == before.guidance
+        assert after.actor.card.get("guidance_changes") == before.actor.card.get("guidance_changes")
+    else:
+        assert (after.guidance.lookahead_s, after.guidance.descend_radius_m) == (0.3, 0.3)
+        assert after.actor.card["guidance_changes"][-1]["lookahead_s"]["now"] == 0.3
+
+
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path):
+    out = tmp_path / "x.safetensors"
+    for args, word in [((str(V1_POLICY), str(out)), "offset mode"),
+                       ((str(BUNDLED_POLICY), str(out), "--seed", "1"), "selection seed"),
+                       ((str(BUNDLED_POLICY), str(out), "--grid", "wide=1"), "FIELD one of"),
+                       ((str(tmp_path / "none.safetensors"), str(out)), "none.safetensors")]:  # fmt: skip
+        res = run(*args)
+        assert res.returncode == 2 and word in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+        assert not out.exists()
