@@ -8,9 +8,10 @@ for ``--episodes`` episodes of ``--seed``. The rule is ``select_actor.py``'s: th
 success, successes at most ``--tie-episodes`` episodes short of the best counting as tied, then
 the smallest mean touchdown offset. ``OUT`` is written as ``set_guidance.py`` writes (the card's
 ``guidance_changes`` says what changed from what); the choice is printed with every candidate's
-line. Measured reason (round 6): one guidance does not fit every seed of ``tornado.yaml``; round
-5's lands seed 2's chases 47 % of the time where radius 0.15 m instead of 0.1 lands them 99 %
-(100 episodes, seed 2000).
+line. Measured reason (round 6): one guidance does not fit every seed of ``tornado.yaml``. Round
+5's (lookahead 0.5 s, radius 0.1 m + 0.3 s x pad speed) lands seed 2's chases 40 % of the time;
+radius 0.15 m instead lands them 100 % (100 episodes, seed 2000). Tuned, seeds 1-4 each meet
+issue 12's success bars (README, "Round 6"). About 2 min per actor on one core.
 Bad input: one line on stderr, exit 2.
 """
 
@@ -33,11 +34,11 @@ from tornadodrone.policy.train import EVAL_SEED  # noqa: E402
 from tornadodrone.profiles import GuidanceConfig  # noqa: E402
 
 # The law's descend check measured from the pad a short time ahead instead of from the aim point,
-# so no radius growth with speed is needed to land a chase (round 6, seed 7, 100 episodes: seed 1's
-# network at lookahead 0.55 s, radius 0.07 m from the pad 0.1 s ahead lands LMPL 2.04 cm and CHASE
-# 99 % at 2.28 cm; at the re-tuned baseline's law, radius 0.1 m + 0.45 s x pad speed from the aim
-# point, 3.33 cm and 99 % at 5.39 cm), and the gate that keeps the horizontal residual off over a
-# still pad (round 5: SPL 1.48 -> 0.48 cm on the bundled network).
+# so no radius growth with speed is needed to land a chase (round 6, 100 episodes, seed 2000: seed 1's
+# network at lookahead 0.55 s, radius 0.07 m from the pad 0.1 s ahead lands LMPL 1.74 cm and CHASE
+# 98 % at 2.63 cm; on the re-tuned baseline's law of round 4, lookahead 0.5 s and radius 0.1 m +
+# 0.45 s x pad speed around the aim point, 2.75 cm and 99 % at 4.08 cm), and the gate that keeps the
+# horizontal residual off over a still pad (round 5: SPL 1.48 -> 0.48 cm on the bundled network).
 DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
     "lookahead_s": (0.5, 0.55, 0.6),
     "descend_radius_m": (0.07, 0.1),

@@ -24,6 +24,7 @@ from tornadodrone.profiles import (
     RewardConfig,
     load_profile,
     resolve_scenarios,
+    with_controller,
 )
 
 
@@ -86,11 +87,10 @@ def test_descend_lookahead_measures_the_radius_from_the_pad_not_the_aim_point():
     assert GuidanceConfig().descend_lookahead_s is None
     same = aim.model_copy(update={"descend_lookahead_s": 0.5})
     np.testing.assert_array_equal(guidance_target(drone, pad, vel, same), guidance_target(drone, pad, vel, aim))
-    prof = load_profile(resolve_scenarios("lmpl")[0])
-    assert prof.baseline.descend_lookahead_s is None
     tuned = Profile.model_validate({"env": {"controller": "crazyflie-pid"},
                                     "baseline": {"crazyflie_pid": {"descend_lookahead_s": 0.1}}})  # fmt: skip
     assert tuned.baseline.descend_lookahead_s == 0.1
+    assert with_controller(tuned, "dsl").baseline.descend_lookahead_s is None  # the section's own there
     with pytest.raises(ValueError, match="greater than or equal to 0"):
         GuidanceConfig(descend_lookahead_s=-0.1)
 

@@ -283,7 +283,7 @@ class GuidanceConfig(_Strict):
     ``descend_radius_speed_above_mps``) of where it will be ``descend_lookahead_s`` ahead (unset:
     the aim point); push down below ``final_height_m``; step at most ``max_step_m``. The defaults
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
-    holds the round-4 one).
+    holds the round-6 one).
 
     The last two fields shape the residual, not the law: its x and y parts are scaled by 0 at or
     below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to 1 at

@@ -32,8 +32,9 @@ evaluation:
   episodes: 100
   seed: 1
 baseline:                  # the section's own constants (the defaults) fly with dsl
-  crazyflie_pid:           # tuned for crazyflie-pid: scripts/tune_baseline.py --radius-speed 0:0,0.45:0,4:0.5, 60 episodes per
-    lookahead_s: 0.5       # motion family, seed 5 (success 1.000 over spl/lmpl/cmpl/ctl, mean offset 2.31 cm; the fixed
-    descend_radius_m: 0.1  # radius of before, lookahead 0.3, radius 0.25: 0.996, 4.52 cm)
-    descend_radius_speed_s: 0.45   # the radius grows by 0.45 s x the filtered pad speed
+  crazyflie_pid:           # tuned for crazyflie-pid (round 6): the radius measured from the pad 0.05 s ahead, not
+    lookahead_s: 0.55      # from the aim point; first at 300 episodes per motion family, seed 5, of the best of a
+    descend_radius_m: 0.1  # 60-episode grid (results/issue12/round6/ baseline_dla.txt, baseline_check.txt): success
+    descend_radius_speed_s: 0.0    # 0.9967 at 2.06 cm; round 4's (lookahead 0.5, radius 0.1 + 0.45 s x speed
+    descend_lookahead_s: 0.05      # from the aim point): 0.9958 at 2.24 cm
     descend_step_m: 0.15
