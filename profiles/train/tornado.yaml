@@ -19,6 +19,9 @@
 #     pad costs 2 per m per step (centring_k): the paper scores precision, so the reward does too;
 #   - net 256-256, 32 envs, 8 gradient steps per VecEnv step, batch 256, lr 3e-4, exploration noise
 #     0.1 (1 cm), learning from 5 k steps: the paper's 512-512-256-128 at 5 M steps would take a day.
+# After training, the recipe's last step tunes the guidance law under the network on the selection
+# seed: `python scripts/tune_guidance.py RUN/final.safetensors OUT` (round 6: left as trained, seeds
+# 1-4 land 93.4-99.9 % on that seed; tuned, each meets issue 12's success bars at 500 episodes).
 name: tornado
 seed: 1
 env:
