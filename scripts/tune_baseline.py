@@ -3,10 +3,11 @@
 The way the README describes the baseline's tuning: a grid over ``lookahead_s``,
 ``descend_radius_m``, ``descend_step_m`` and the radius's growth with pad speed (``--radius-speed``,
 ``descend_radius_speed_s:descend_radius_speed_above_mps`` pairs to try; default ``0:0`` only, the
-fixed radius of the first two rounds) and where the radius is measured from (``--descend-lookahead``,
-``descend_lookahead_s`` values to try, ``none`` for the aim point; default ``none`` only), scored by the mean
-success over one scenario per pad motion family (spl static, lmpl linear, cmpl curved, ctl
-complex; realism on), 60 episodes each, seed 5; ties go to the smaller mean touchdown offset.
+fixed radius of the first two rounds) and where the radius is measured from
+(``--descend-lookahead``, ``descend_lookahead_s`` values to try, ``none`` for the aim point; default
+``none`` only), scored by the mean success over one scenario per pad motion family (spl static,
+lmpl linear, cmpl curved, ctl complex; realism on), 60 episodes each, seed 5; ties go to the
+smaller mean touchdown offset.
 Prints the ranking (best first) and the scenario profiles' current constants for comparison.
 """
 
@@ -55,7 +56,8 @@ def main() -> None:
     base = score(profiles, {}, args.episodes, args.seed)
     print(f"current (lookahead {current.lookahead_s}, radius {current.descend_radius_m}, step "
           f"{current.descend_step_m}, radius per speed {current.descend_radius_speed_s}:"
-          f"{current.descend_radius_speed_above_mps}): success {base[0]:.3f}, "
+          f"{current.descend_radius_speed_above_mps}, descend lookahead {current.descend_lookahead_s}): "
+          f"success {base[0]:.3f}, "
           f"offset {base[1]:.2f} cm, per family {base[2]}")
     rows = []
     grid = itertools.product(LOOKAHEAD_S, DESCEND_RADIUS_M, DESCEND_STEP_M, radius_speed, descend_lookahead)
