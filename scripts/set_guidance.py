@@ -23,11 +23,22 @@ from tornadodrone.policy import Agent
 from tornadodrone.profiles import GuidanceConfig
 
 
-def set_guidance(src: Path, dst: Path, changes: dict[str, float]) -> GuidanceConfig:
-    """Copy actor ``src`` to ``dst`` with its guidance fields ``changes`` set; returns the new guidance."""
-    agent = Agent.load(src)
+def load_residual(path: Path) -> Agent:
+    """The agent of actor file ``path``; BadInputError unless it acts in residual mode (has a guidance law)."""
+    agent = Agent.load(path)
     if agent.action_mode != "residual":
-        raise BadInputError(f"{src}: acts in {agent.action_mode} mode; only a residual actor has a guidance law")
+        raise BadInputError(f"{path}: acts in {agent.action_mode} mode; only a residual actor has a guidance law")
+    return agent
+
+
+def guidance_diff(old: GuidanceConfig, new: GuidanceConfig) -> dict[str, float | None]:
+    """The fields of ``new`` whose values differ from ``old``'s, with ``new``'s values."""
+    return {k: v for k, v in new.model_dump().items() if v != getattr(old, k)}
+
+
+def set_guidance(src: Path, dst: Path, changes: dict[str, float | None]) -> GuidanceConfig:
+    """Copy actor ``src`` to ``dst`` with its guidance fields ``changes`` set; returns the new guidance."""
+    agent = load_residual(src)
     old = agent.guidance
     try:
         new = GuidanceConfig.model_validate({**old.model_dump(), **changes})
@@ -37,8 +48,7 @@ def set_guidance(src: Path, dst: Path, changes: dict[str, float]) -> GuidanceCon
     actor = agent.actor
     card = actor.card
     log = card.get("guidance_changes", [])
-    change = {k: {"trained_with": getattr(old, k), "now": v}
-              for k, v in new.model_dump().items() if v != getattr(old, k)}  # fmt: skip
+    change = {k: {"trained_with": getattr(old, k), "now": v} for k, v in guidance_diff(old, new).items()}
     if change:  # the same law again is a copy, with nothing to record
         log.append(change)
     actor.meta = {**actor.meta, "guidance": json.dumps(new.model_dump(mode="json")), "card": json.dumps(card | {

@@ -26,10 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from pydantic import ValidationError  # noqa: E402
 from select_actor import REPORTED_SEED, choose, score_agent  # noqa: E402
-from set_guidance import set_guidance  # noqa: E402
+from set_guidance import guidance_diff, load_residual, set_guidance  # noqa: E402
 
 from tornadodrone.errors import BadInputError  # noqa: E402
-from tornadodrone.policy import Agent  # noqa: E402
 from tornadodrone.policy.train import EVAL_SEED  # noqa: E402
 from tornadodrone.profiles import GuidanceConfig  # noqa: E402
 
@@ -79,7 +78,7 @@ def candidates(base: GuidanceConfig, grid: dict[str, tuple[float | None, ...]]) 
 
 
 def describe(g: GuidanceConfig, base: GuidanceConfig) -> str:
-    changed = {k: v for k, v in g.model_dump().items() if v != getattr(base, k)}
+    changed = guidance_diff(base, g)
     return " ".join(f"{k}={'none' if v is None else f'{v:g}'}" for k, v in changed.items()) or "as trained"
 
 
@@ -97,10 +96,7 @@ def main(argv: list[str] | None = None) -> int:
               f"({EVAL_SEED}) and the reported one ({REPORTED_SEED})", file=sys.stderr)  # fmt: skip
         return 2
     try:
-        agent = Agent.load(args.actor)
-        if agent.action_mode != "residual":
-            raise BadInputError(f"{args.actor}: acts in {agent.action_mode} mode; "
-                                "only a residual actor has a guidance law")  # fmt: skip
+        agent = load_residual(args.actor)
         base = agent.guidance
         results = []
         for g in candidates(base, parse_grid(args.grid)):
@@ -110,8 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{describe(g, base)}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}", flush=True)
             results.append((success, offset, g))
         success, offset, best = choose(results, args.episodes, args.tie_episodes)
-        changes = {k: v for k, v in best.model_dump().items() if v != getattr(base, k)}
-        set_guidance(args.actor, args.out, changes)
+        set_guidance(args.actor, args.out, guidance_diff(base, best))
     except BadInputError as exc:
         print(str(exc), file=sys.stderr)
         return 2
