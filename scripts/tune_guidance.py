@@ -11,7 +11,7 @@ the smallest mean touchdown offset. ``OUT`` is written as ``set_guidance.py`` wr
 line. Measured reason (round 6): one guidance does not fit every seed of ``tornado.yaml``. Round
 5's (lookahead 0.5 s, radius 0.1 m + 0.3 s x pad speed) lands seed 2's chases 40 % of the time;
 radius 0.15 m instead lands them 100 % (100 episodes, seed 2000). Tuned, seeds 1-4 each meet
-issue 12's success bars (README, "Round 6"). About 2 min per actor on one core.
+issue 12's success bars (README, "Round 6"). About 6 min per actor on one core (55 settings).
 Bad input: one line on stderr, exit 2.
 """
 
@@ -37,7 +37,9 @@ from tornadodrone.profiles import GuidanceConfig  # noqa: E402
 # network at lookahead 0.55 s, radius 0.07 m from the pad 0.1 s ahead lands LMPL 1.74 cm and CHASE
 # 98 % at 2.63 cm; on the re-tuned baseline's law of round 4, lookahead 0.5 s and radius 0.1 m +
 # 0.45 s x pad speed around the aim point, 2.75 cm and 99 % at 4.08 cm), and the gate that keeps the
-# horizontal residual off over a still pad (round 5: SPL 1.48 -> 0.48 cm on the bundled network).
+# horizontal residual off over a still pad (round 5: SPL 1.48 -> 0.48 cm on the bundled network),
+# and the horizontal residual's scale: tuned seeds 1-4 land CHASE at 2.39-3.28 cm with all of it and
+# 1.79-2.71 cm with half (round 7, 200 episodes, seed 7; CMPL and CTL move by -0.5 to +0.4 cm).
 DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
     "lookahead_s": (0.5, 0.55, 0.6),
     "descend_radius_m": (0.07, 0.1),
@@ -45,6 +47,7 @@ DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
     "descend_radius_speed_s": (0.0,),
     "residual_xy_still_mps": (0.03,),
     "residual_xy_full_mps": (0.08,),
+    "residual_xy_gain": (1.0, 0.7, 0.5),
 }
 
 

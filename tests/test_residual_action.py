@@ -135,6 +135,29 @@ def test_horizontal_residual_is_off_over_a_still_pad_and_the_file_carries_the_ga
     assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_full_mps == 0.15
 
 
+def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_path):
+    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_xy_gain=0.5)
+    drone = np.zeros((3, 3))
+    drone[:, 2] = 0.3
+    raw = np.zeros((3, 15))
+    raw[:, 9:12] = -drone
+    raw[:, 12] = [0.0, 0.1, 0.4]  # still, half-way up the gate, moving
+    base = guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15].copy(), g)
+    residual = action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
+    np.testing.assert_allclose(residual[:, 0], [0.0, -0.025, -0.05], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 2], -0.1, atol=1e-12)  # z keeps all of action_scale_m
+    # without a gate the gain holds at every speed
+    ungated = GuidanceConfig(residual_xy_gain=0.7)
+    moved = action_target(drone, np.ones((3, 3)), 0.1, "residual", raw, ungated)
+    np.testing.assert_allclose(moved[:, :2] - guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15], ungated)[:, :2],
+                               0.07, atol=1e-12)  # fmt: skip
+    with pytest.raises(ValueError, match="residual_xy_gain"):
+        GuidanceConfig(residual_xy_gain=1.5)
+    prof = residual_profile(residual_xy_gain=0.5)
+    zero_actor(prof).save(tmp_path / "a.safetensors")
+    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_gain == 0.5
+
+
 def test_the_baseline_flies_the_same_guidance_law():
     prof = load_profile(resolve_scenarios("cmpl")[0])
     world = World(prof.env, n=3)

@@ -50,7 +50,7 @@ def test_the_grid_keeps_the_trained_law_first_and_refuses_a_bad_entry():
 def test_writes_the_chosen_law_with_the_same_network_and_says_what_changed(tmp_path):
     out = tmp_path / "tuned.safetensors"
     res = run(str(BUNDLED_POLICY), str(out), "--episodes", "2", "--grid", "lookahead_s=0.3",
-              "--grid", "descend_radius_m=0.3")  # fmt: skip
+              "--grid", "descend_radius_m=0.3", "--grid", "residual_xy_gain=1")  # fmt: skip
     assert res.returncode == 0, res.stderr
     lines = res.stdout.strip().splitlines()
     assert lines[0].startswith("as trained: success") and lines[1].startswith("lookahead_s=0.3 descend_radius_m=0.3")

@@ -285,11 +285,13 @@ class GuidanceConfig(_Strict):
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
     holds the round-6 one).
 
-    The last two fields shape the residual, not the law: its x and y parts are scaled by 0 at or
-    below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to 1 at
-    ``residual_xy_full_mps`` (measured, round 5: the bundled network's horizontal residual costs
-    1 cm on a still pad and is what lands the moving ones). The defaults (0, 0) keep the full
-    scale at every speed, as files before them had.
+    The last three fields shape the residual, not the law: its x and y parts are scaled by 0 at or
+    below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to
+    ``residual_xy_gain`` at ``residual_xy_full_mps`` (measured, round 5: the bundled network's
+    horizontal residual costs 1 cm on a still pad and is what lands the moving ones; round 7: at
+    half its trained scale it lands the bundled network's chases at 1.79 cm instead of 2.57, 200
+    episodes, seed 7). The defaults (0, 0, 1) keep the full scale at every speed, as files before
+    them had.
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
@@ -305,7 +307,10 @@ class GuidanceConfig(_Strict):
         0.0, ge=0, le=100, description="at or below this estimated pad speed the residual moves the target only in z"
     )
     residual_xy_full_mps: float = Field(
-        0.0, ge=0, le=100, description="from this pad speed on the residual has all of action_scale_m in x and y"
+        0.0, ge=0, le=100, description="from this pad speed on the residual has all of its x and y scale"
+    )
+    residual_xy_gain: float = Field(
+        1.0, ge=0, le=1, description="the x and y residual's scale, as a fraction of action_scale_m"
     )
 
     @model_validator(mode="after")

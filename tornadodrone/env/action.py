@@ -8,8 +8,8 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
   ``guidance`` is the baseline's guidance law (:func:`guidance_target`) applied to what the
   observation already holds: the measured pad position and the pad-velocity estimate, and
   ``f`` (per axis: :func:`residual_xy_fraction` in x and y, 1 in z; 1 unless the guidance
-  constants say otherwise) keeps the horizontal residual off over a still pad. Action 0 flies
-  the guidance law; the agent learns the correction.
+  constants say otherwise) keeps the horizontal residual off over a still pad and sets its
+  scale. Action 0 flies the guidance law; the agent learns the correction.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
 actions through :func:`action_target`.
@@ -119,15 +119,16 @@ def action_target(
 def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
     """Fraction (n,) of ``action_scale_m`` the x and y residual has at ``pad_speed_mps`` (n,) [m/s].
 
-    0 at or below ``residual_xy_still_mps``, 1 from ``residual_xy_full_mps`` on (which
-    ``GuidanceConfig`` keeps at or above it), linear between; both 0, the default: 1 everywhere.
+    0 at or below ``residual_xy_still_mps``, ``residual_xy_gain`` from ``residual_xy_full_mps`` on
+    (which ``GuidanceConfig`` keeps at or above it), linear between; both speeds 0, the default:
+    ``residual_xy_gain`` everywhere.
     """
-    still, full = guidance.residual_xy_still_mps, guidance.residual_xy_full_mps
+    still, full, gain = guidance.residual_xy_still_mps, guidance.residual_xy_full_mps, guidance.residual_xy_gain
     if full <= 0:
-        return np.ones_like(pad_speed_mps)
+        return np.full_like(pad_speed_mps, gain, dtype=float)
     if full == still:
-        return (pad_speed_mps > still).astype(float)
-    return np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
+        return gain * (pad_speed_mps > still).astype(float)
+    return gain * np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
 
 
 def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig) -> np.ndarray:
