@@ -11,7 +11,8 @@ the smallest mean touchdown offset. ``OUT`` is written as ``set_guidance.py`` wr
 line. Measured reason (round 6): one guidance does not fit every seed of ``tornado.yaml``. Round
 5's (lookahead 0.5 s, radius 0.1 m + 0.3 s x pad speed) lands seed 2's chases 40 % of the time;
 radius 0.15 m instead lands them 100 % (100 episodes, seed 2000). Tuned, seeds 1-4 each meet
-issue 12's success bars (README, "Round 6"). About 6 min per actor on one core (55 settings).
+issue 12's success bars (README, "Round 6"). 55 settings: 33-45 min per actor with three at a
+time here (round 7).
 Bad input: one line on stderr, exit 2.
 """
 

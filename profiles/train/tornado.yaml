@@ -21,7 +21,8 @@
 #     0.1 (1 cm), learning from 5 k steps: the paper's 512-512-256-128 at 5 M steps would take a day.
 # After training, the recipe's last step tunes the guidance law under the network on the selection
 # seed: `python scripts/tune_guidance.py RUN/final.safetensors OUT` (round 6: left as trained, seeds
-# 1-4 land 93.4-99.9 % on that seed; tuned, each meets issue 12's success bars at 500 episodes).
+# 1-4 land 93.4-99.9 % on that seed; tuned, each meets issue 12's success bars at 500 episodes; round 7
+# adds the horizontal residual's scale to its grid, 33-45 min per seed with three at a time).
 name: tornado
 seed: 1
 env:
