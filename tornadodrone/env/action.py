@@ -123,12 +123,14 @@ def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) ->
     (which ``GuidanceConfig`` keeps at or above it), linear between; both speeds 0, the default:
     ``residual_xy_gain`` everywhere.
     """
-    still, full, gain = guidance.residual_xy_still_mps, guidance.residual_xy_full_mps, guidance.residual_xy_gain
+    still, full = guidance.residual_xy_still_mps, guidance.residual_xy_full_mps
     if full <= 0:
-        return np.full_like(pad_speed_mps, gain, dtype=float)
-    if full == still:
-        return gain * (pad_speed_mps > still).astype(float)
-    return gain * np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
+        gate = np.ones_like(pad_speed_mps, dtype=float)
+    elif full == still:
+        gate = (pad_speed_mps > still).astype(float)
+    else:
+        gate = np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
+    return guidance.residual_xy_gain * gate
 
 
 def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig) -> np.ndarray:
