@@ -49,6 +49,12 @@ def score_agent(agent: Agent, episodes: int, seed: int) -> tuple[float, float, d
     return success, offset, per
 
 
+def score_line(label: str, success: float, offset: float, per: dict[str, tuple[float, float]]) -> str:
+    """One candidate's line of the log: ``label``, mean success and offset, then each scenario's."""
+    cells = " ".join(f"{k} {100 * v[0]:.0f}%/{v[1]:.2f}" for k, v in per.items())
+    return f"{label}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}"
+
+
 def choose(results: list[tuple[float, float, T]], episodes: int, tie_episodes: int) -> tuple[float, float, T]:
     """The chosen (success, offset, item): the highest mean success, where successes at most
     ``tie_episodes`` episodes (over ``episodes`` per table scenario) short of the best tie; among the
@@ -73,8 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for path in args.actors:
             success, offset, per = score(path, args.episodes, args.seed)
-            cells = " ".join(f"{k} {100 * v[0]:.0f}%/{v[1]:.2f}" for k, v in per.items())
-            print(f"{path}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}", flush=True)
+            print(score_line(str(path), success, offset, per), flush=True)
             results.append((success, offset, str(path)))
     except BadInputError as exc:
         print(str(exc), file=sys.stderr)

@@ -26,7 +26,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from pydantic import ValidationError  # noqa: E402
-from select_actor import REPORTED_SEED, choose, score_agent  # noqa: E402
+from select_actor import REPORTED_SEED, choose, score_agent, score_line  # noqa: E402
 from set_guidance import guidance_diff, load_residual, set_guidance  # noqa: E402
 
 from tornadodrone.errors import BadInputError  # noqa: E402
@@ -106,8 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         for g in candidates(base, parse_grid(args.grid)):
             agent.guidance = g
             success, offset, per = score_agent(agent, args.episodes, args.seed)
-            cells = " ".join(f"{k} {100 * v[0]:.0f}%/{v[1]:.2f}" for k, v in per.items())
-            print(f"{describe(g, base)}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}", flush=True)
+            print(score_line(describe(g, base), success, offset, per), flush=True)
             results.append((success, offset, g))
         success, offset, best = choose(results, args.episodes, args.tie_episodes)
         set_guidance(args.actor, args.out, guidance_diff(base, best))
