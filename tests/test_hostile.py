@@ -291,6 +291,10 @@ BAD_OPTIONS = {
     "check_resolved_folder": (["check", "default", "--resolved", "."], "."),
     "bench_unknown_option": (["bench", "--quick", "--n", "5"], "--n"),
     "unknown_command": (["fli"], "fli"),
+    "eval_out_empty": (["eval", "--scenario", "spl", "--episodes", "1", "--out", ""], "--out"),
+    "baseline_out_equals_empty": (["baseline", "--scenario", "spl", "--episodes", "1", "--out="], "--out"),
+    "train_out_empty": (["train", "--steps", "10", "--out", ""], "--out"),
+    "report_out_empty": (["report", "run", "--out", ""], "--out"),
 }
 
 
@@ -433,7 +437,7 @@ RUN_DAMAGE = ["empty_folder", "no_run_json", "run_json_empty", "run_json_garbage
 TRACE_DAMAGE = ["profile_missing", "traces_missing", "traces_garbage", "traces_wrong_shape", "traces_pickle"]
 
 
-@pytest.mark.parametrize("how", RUN_DAMAGE)
+@pytest.mark.parametrize("how", RUN_DAMAGE + TRACE_DAMAGE)
 def test_report_on_a_damaged_run_folder(tmp_path, run_copy, how):
     _mutate(run_copy, how)
     refused(tmp_path, ["report", run_copy, "--out", "o"], ("run",))
@@ -663,8 +667,13 @@ def test_fly_into_an_existing_run_folder_leaves_it_untouched(tmp_path, run_copy)
     refused(tmp_path, ["fly", "--out", run_copy], ("already holds",), keep=run_copy, absent=())
 
 
+def test_fly_with_an_empty_out_leaves_the_run_in_the_current_folder_untouched(tmp_path, run_copy):
+    """``--out ''`` (an unset shell variable) is refused, not read as the current folder."""
+    refused(run_copy, ["fly", "--out", ""], ("--out", "empty"), keep=run_copy, absent=())
+
+
 def test_fly_log_cannot_overwrite_the_run_in_the_current_folder(tmp_path, run_copy):
-    refused(run_copy, ["fly", "--out", ""], ("already holds",), keep=run_copy, absent=())
+    refused(run_copy, ["fly", "--out", "."], ("already holds",), keep=run_copy, absent=())
 
 
 def test_emulate_on_port_0_listens_on_a_free_port_and_sigterm_is_exit_0(tmp_path):

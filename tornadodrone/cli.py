@@ -47,6 +47,15 @@ except ImportError:  # pragma: no cover - depends on the installed typer
 class _Commands(TyperGroup):
     """The command group: a TornadoError, an OSError or a bad option value becomes one line and its exit code."""
 
+    def parse_args(self, ctx, args):  # noqa: ANN001, ANN201 - click's signature
+        """Refuse an empty argument (``--out ''``, ``--out=``): an unset shell variable, not a path."""
+        for i, arg in enumerate(args):
+            if arg == "" or (arg.startswith("--") and arg.endswith("=")):
+                option = arg[:-1] if arg else (args[i - 1] if i and args[i - 1].startswith("-") else "an argument")
+                typer.echo(f"error: {option}: empty value (an unset shell variable?); give one", err=True)
+                raise typer.Exit(ExitCode.BAD_INPUT)
+        return super().parse_args(ctx, args)
+
     def invoke(self, ctx):  # noqa: ANN001, ANN201 - click's signature
         try:
             return super().invoke(ctx)

@@ -71,10 +71,10 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
     evals = [r for r in loaded if isinstance(r, EvalRun)]
     trains = [r for r in loaded if isinstance(r, TrainRun)]
     evals.sort(key=lambda r: r.kind == "baseline")  # agent columns first
-    for run in evals:  # the figures read each profile: a bad one is refused before --out is touched
+    for run in evals:  # the figures read each profile and traces: a bad one is refused before --out is touched
         for sc in run.scenarios.values():
-            if (sc.folder / "profile.yaml").exists():
-                load_profile(sc.folder / "profile.yaml")
+            load_profile(sc.folder / "profile.yaml")
+            sc.traces()
     if prepare is not None:
         prepare()
     out_dir.mkdir(parents=True, exist_ok=True)
