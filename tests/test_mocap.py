@@ -102,3 +102,24 @@ def test_vrpn_stream_without_pad_never_takes_off(tmp_path):
     with pytest.raises(FlightError) as exc:
         fly_profile(vrpn_profile({"mocap_omit_pad": True}), Agent.load(BUNDLED_POLICY), tmp_path)
     assert exc.value.exit_code is ExitCode.MOCAP_LOST and "rigid body 'pad' not in the stream" in str(exc.value)
+
+
+def test_the_feeder_is_found_outside_a_checkout(tmp_path, monkeypatch):
+    """An installed wheel has no build/: $TORNADO_VRPN_FEEDER, then PATH, name the feeder; neither is one line."""
+    from tornadodrone.link import vrpn_feeder
+
+    monkeypatch.setattr(vrpn_feeder, "FEEDER", tmp_path / "no-checkout" / "vrpn_feeder")
+    monkeypatch.delenv(vrpn_feeder.FEEDER_ENV, raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path / "bin"))
+    with pytest.raises(FileNotFoundError, match="make vrpn.*TORNADO_VRPN_FEEDER"):
+        vrpn_feeder.feeder_path()
+    (tmp_path / "bin").mkdir()
+    on_path = tmp_path / "bin" / "vrpn_feeder"
+    on_path.write_bytes(FEEDER.read_bytes())
+    on_path.chmod(0o755)
+    assert vrpn_feeder.feeder_path() == on_path
+    monkeypatch.setenv(vrpn_feeder.FEEDER_ENV, str(tmp_path / "elsewhere"))
+    with pytest.raises(FileNotFoundError, match="elsewhere"):
+        vrpn_feeder.feeder_path()
+    monkeypatch.setenv(vrpn_feeder.FEEDER_ENV, str(on_path))
+    assert vrpn_feeder.feeder_path() == on_path

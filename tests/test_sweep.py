@@ -177,6 +177,25 @@ def test_shipped_sweep_profiles_validate_with_their_base(path):
     assert base.name == "tornado" and prof.seeds
 
 
+@pytest.mark.parametrize("name", ["seeds", "search", "agent"])
+def test_a_shipped_sweep_id_resolves_from_an_empty_folder(tmp_path, monkeypatch, name):
+    """``tornado sweep --profile seeds`` outside a checkout reads the packaged copy and its base."""
+    from tornadodrone.sweep.config import load_sweep_profile
+
+    monkeypatch.chdir(tmp_path)
+    prof, base = load_sweep_profile(name)
+    assert prof.name == name and base.name == "tornado"
+
+
+def test_a_base_given_as_a_training_profile_id_resolves(tmp_path, monkeypatch):
+    from tornadodrone.sweep.config import load_sweep_profile
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump({"name": "s", "base": "paper-td3", "seeds": [1]}))
+    _, base = load_sweep_profile(tmp_path / "s.yaml")
+    assert base.name == "paper-td3"
+
+
 def test_missing_base_profile_names_it(tmp_path):
     path = tmp_path / "sweep.yaml"
     path.write_text(yaml.safe_dump({"base": "nowhere.yaml"}))

@@ -583,7 +583,9 @@ def train_cmd(
 
 @app.command()
 def sweep(
-    profile: Annotated[Path | None, typer.Option(help="Sweep profile (profiles/sweep/).")] = None,
+    profile: Annotated[
+        Path | None, typer.Option(help="Sweep profile: a .yaml path or a shipped id (seeds, search, agent).")
+    ] = None,
     address: Annotated[
         str | None, typer.Option(help="Ray cluster: auto, or ray://HOST:10001 (default: a local Ray, started here).")
     ] = None,

@@ -7,6 +7,8 @@ sdist by ``tools/build_vrpn_feeder.sh``); this class starts it and writes poses 
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import threading
 import time
@@ -16,19 +18,36 @@ import numpy as np
 
 from tornadodrone.link.emulator import CrazyflieEmulator
 
-FEEDER = Path(__file__).resolve().parents[2] / "build" / "vrpn" / "vrpn_feeder"
+FEEDER = Path(__file__).resolve().parents[2] / "build" / "vrpn" / "vrpn_feeder"  # where `make vrpn` builds it
+FEEDER_ENV = "TORNADO_VRPN_FEEDER"
+
+
+def feeder_path() -> Path:
+    """The VRPN feeder to run: ``$TORNADO_VRPN_FEEDER``, else a checkout's ``build/vrpn/vrpn_feeder``,
+    else ``vrpn_feeder`` on ``PATH`` (an installed wheel has no checkout). Raises FileNotFoundError."""
+    given = os.environ.get(FEEDER_ENV)
+    if given:
+        if not Path(given).is_file():
+            raise FileNotFoundError(f"{given}: no VRPN feeder there (${FEEDER_ENV})")
+        return Path(given)
+    if FEEDER.is_file():
+        return FEEDER
+    on_path = shutil.which("vrpn_feeder")
+    if on_path:
+        return Path(on_path)
+    raise FileNotFoundError(f"{FEEDER}: VRPN feeder not built (in a checkout: make vrpn; else put vrpn_feeder "
+                            f"on PATH or set ${FEEDER_ENV})")  # fmt: skip
 
 
 class VrpnPoseFeeder:
     def __init__(self, emulator: CrazyflieEmulator, port: int, drone_body: str = "cf", pad_body: str = "pad",
                  rate_hz: float = 100.0, noise_m: float = 0.001, pause_after_s: float | None = None,
                  omit_pad: bool = False, seed: int = 0) -> None:  # fmt: skip
-        if not FEEDER.is_file():
-            raise FileNotFoundError(f"{FEEDER}: VRPN feeder not built (run tools/build_vrpn_feeder.sh)")
+        feeder = feeder_path()
         self.emu, self.names, self.period = emulator, (drone_body, pad_body), 1.0 / rate_hz
         self.noise, self.pause_after_s, self.omit_pad = noise_m, pause_after_s, omit_pad
         self._rng = np.random.default_rng(seed)
-        self.proc = subprocess.Popen([str(FEEDER), str(port)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        self.proc = subprocess.Popen([str(feeder), str(port)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.DEVNULL, text=True)  # fmt: skip
         line = self.proc.stdout.readline().strip()
         if not line.startswith("ready"):

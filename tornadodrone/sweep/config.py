@@ -14,7 +14,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from tornadodrone.errors import BadInputError
-from tornadodrone.profiles import Profile, ProfileError, load_profile, parse_profile, read_yaml_file
+from tornadodrone.profiles import Profile, ProfileError, load_profile, parse_profile, read_yaml_file, resolve_profile
 
 
 class SweepProfileError(BadInputError):
@@ -171,9 +171,12 @@ def _known(base: Profile, dotted: str) -> bool:
 
 
 def resolve_base(profile: SweepProfile, source: Path) -> Path:
-    """The base training profile's path: beside the sweep profile, else from the working directory."""
+    """The base training profile's path: beside the sweep profile, else from the working directory,
+    else a training profile id (``tornado``: ``profiles/train/tornado.yaml`` or the packaged copy)."""
     beside = source.parent / profile.base
-    return beside if beside.is_file() else Path(profile.base)
+    if beside.is_file():
+        return beside
+    return Path(profile.base) if Path(profile.base).is_file() else Path(resolve_profile(profile.base, "train"))
 
 
 def parse_sweep_profile(data: Any, source: str | Path) -> tuple[SweepProfile, Profile]:
@@ -207,9 +210,10 @@ def parse_sweep_profile(data: Any, source: str | Path) -> tuple[SweepProfile, Pr
 
 
 def load_sweep_profile(path: str | Path) -> tuple[SweepProfile, Profile]:
-    """Read and validate a sweep profile file and its base training profile."""
-    path = Path(path)
+    """Read and validate a sweep profile (a file, or an id: ``seeds`` is ``profiles/sweep/seeds.yaml``,
+    else the packaged copy) and its base training profile."""
     try:
+        path = Path(resolve_profile(path, "sweep"))
         data = read_yaml_file(path, "sweep profile")  # the profile reader's limits: no aliases, UTF-8, 1 MiB
     except ProfileError as exc:
         raise SweepProfileError(str(exc)) from None
