@@ -8,11 +8,13 @@ for ``--episodes`` episodes of ``--seed``. The rule is ``select_actor.py``'s: th
 success, successes at most ``--tie-episodes`` episodes short of the best counting as tied, then
 the smallest mean touchdown offset. ``OUT`` is written as ``set_guidance.py`` writes (the card's
 ``guidance_changes`` says what changed from what); the choice is printed with every candidate's
-line. Measured reason (round 6): one guidance does not fit every seed of ``tornado.yaml``. Round
-5's (lookahead 0.5 s, radius 0.1 m + 0.3 s x pad speed) lands seed 2's chases 40 % of the time;
-radius 0.15 m instead lands them 100 % (100 episodes, seed 2000). Tuned, seeds 1-4 each meet
-issue 12's success bars (README, "Round 6"). 55 settings: 33-45 min per actor with three at a
-time here (round 7).
+line. The search is staged: ``LATER_FIELDS`` (the horizontal residual's scale) are held at their
+first value while the rest of the grid is flown, then flown on that choice; the rule picks among
+everything flown (21 settings of the default grid; ``--full-grid`` flies all 55 combinations,
+33-45 min per actor with three at a time here, round 7). Measured reason for tuning at all (round
+6): one guidance does not fit every seed of ``tornado.yaml``. Round 5's (lookahead 0.5 s, radius
+0.1 m + 0.3 s x pad speed) lands seed 2's chases 40 % of the time; radius 0.15 m instead lands
+them 100 % (100 episodes, seed 2000). Tuned, seeds 1-4 each meet issue 12's success bars.
 Bad input: one line on stderr, exit 2.
 """
 
@@ -50,6 +52,10 @@ DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
     "residual_xy_full_mps": (0.08,),
     "residual_xy_gain": (1.0, 0.7, 0.5),
 }
+# Searched last, on the law the rest of the grid chose (``--full-grid``: every combination). Replayed
+# from round 7's full runs of seeds 1-4, the staged search flies 21 of 55 settings and picks laws landing
+# 1.88 / 2.05 / 2.00 / 2.35 cm on the selection seed against the full grid's 1.77 / 2.05 / 1.88 / 2.35.
+LATER_FIELDS = ("residual_xy_gain",)
 
 
 def parse_grid(entries: list[str]) -> dict[str, tuple[float | None, ...]]:
@@ -81,6 +87,14 @@ def candidates(base: GuidanceConfig, grid: dict[str, tuple[float | None, ...]]) 
     return out
 
 
+def split_grid(grid: dict[str, tuple[float | None, ...]], later: tuple[str, ...]
+               ) -> tuple[dict[str, tuple[float | None, ...]], dict[str, tuple[float | None, ...]]]:  # fmt: skip
+    """The staged search's two grids: the first holds each ``later`` field at its first value; the
+    second is the ``later`` fields' own values, flown on the first stage's choice."""
+    first = {k: (v[:1] if k in later else v) for k, v in grid.items()}
+    return first, {k: v for k, v in grid.items() if k in later}
+
+
 def describe(g: GuidanceConfig, base: GuidanceConfig) -> str:
     changed = guidance_diff(base, g)
     return " ".join(f"{k}={'none' if v is None else f'{v:g}'}" for k, v in changed.items()) or "as trained"
@@ -94,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=2000)
     ap.add_argument("--tie-episodes", type=int, default=1, help="successes this many episodes apart are tied")
     ap.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2", help="replace one field's values")
+    ap.add_argument("--full-grid", action="store_true",
+                    help=f"fly every combination instead of {', '.join(LATER_FIELDS)} last, on the rest's choice")
     args = ap.parse_args(argv)
     if args.seed in (EVAL_SEED, REPORTED_SEED):
         print(f"--seed {args.seed}: the selection seed must differ from the training evaluation's "
@@ -102,12 +118,22 @@ def main(argv: list[str] | None = None) -> int:
     try:
         agent = load_residual(args.actor)
         base = agent.guidance
-        results = []
-        for g in candidates(base, parse_grid(args.grid)):
-            agent.guidance = g
-            success, offset, per = score_agent(agent, args.episodes, args.seed)
-            print(score_line(describe(g, base), success, offset, per), flush=True)
-            results.append((success, offset, g))
+        grid = parse_grid(args.grid)
+        first, later = split_grid(grid, () if args.full_grid else LATER_FIELDS)
+        results: list[tuple[float, float, GuidanceConfig]] = []
+
+        def fly(laws: list[GuidanceConfig]) -> None:
+            for g in laws:
+                if any(g == r[2] for r in results):
+                    continue
+                agent.guidance = g
+                success, offset, per = score_agent(agent, args.episodes, args.seed)
+                print(score_line(describe(g, base), success, offset, per), flush=True)
+                results.append((success, offset, g))
+
+        fly(candidates(base, first))
+        if later:
+            fly(candidates(choose(results, args.episodes, args.tie_episodes)[2], later))
         success, offset, best = choose(results, args.episodes, args.tie_episodes)
         set_guidance(args.actor, args.out, guidance_diff(base, best))
     except BadInputError as exc:
@@ -117,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.out}: cannot write ({exc.strerror or exc})", file=sys.stderr)
         return 2
     print(f"chosen: {describe(best, base)} (success {100 * success:.2f} %, offset {offset:.2f} cm; "
-          f"{args.episodes} episodes per scenario, seed {args.seed}) -> {args.out}")  # fmt: skip
+          f"{args.episodes} episodes per scenario, seed {args.seed}; {len(results)} settings flown) "
+          f"-> {args.out}")  # fmt: skip
     return 0
 
 

@@ -16,7 +16,9 @@ SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 sys.path.insert(0, str(SCRIPTS))
 
 from select_actor import choose  # noqa: E402
-from tune_guidance import candidates, parse_grid  # noqa: E402
+from tune_guidance import DEFAULT_GRID, LATER_FIELDS, candidates, parse_grid, split_grid  # noqa: E402
+
+from tornadodrone.profiles import GuidanceConfig  # noqa: E402
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
@@ -44,6 +46,19 @@ def test_the_grid_keeps_the_trained_law_first_and_refuses_a_bad_entry():
     for entry, word in [("radius=0.1", "FIELD one of"), ("lookahead_s=0.4,far", "not a comma-separated")]:
         with pytest.raises(ValueError, match=word):
             parse_grid([entry])
+
+
+def test_the_staged_search_holds_the_scale_then_flies_it_on_the_first_choice():
+    first, later = split_grid(DEFAULT_GRID, LATER_FIELDS)
+    assert first["residual_xy_gain"] == (1.0,) and later == {"residual_xy_gain": (1.0, 0.7, 0.5)}
+    trained = GuidanceConfig(lookahead_s=0.45, descend_radius_m=0.25, descend_step_m=0.15)
+    stage1 = candidates(trained, first)
+    assert len(stage1) == 19 and {g.residual_xy_gain for g in stage1} == {1.0}
+    stage2 = candidates(stage1[7], later)
+    assert [g.residual_xy_gain for g in stage2] == [1.0, 0.7, 0.5]
+    assert all(g.model_copy(update={"residual_xy_gain": 1.0}) == stage1[7] for g in stage2)
+    assert len(candidates(trained, DEFAULT_GRID)) == 55  # --full-grid
+    assert split_grid(DEFAULT_GRID, ()) == (DEFAULT_GRID, {})
 
 
 @pytest.mark.slow
