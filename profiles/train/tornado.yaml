@@ -22,7 +22,8 @@
 # After training, the recipe's last step tunes the guidance law under the network on the selection
 # seed: `python scripts/tune_guidance.py RUN/final.safetensors OUT` (round 6: left as trained, seeds
 # 1-4 land 93.4-99.9 % on that seed; tuned, each meets issue 12's success bars at 500 episodes; round 7
-# adds the horizontal residual's scale to its grid, 33-45 min per seed with three at a time).
+# adds the horizontal residual's scale to its grid; round 8 searches it last, 21 settings: seed 5 took
+# 27.0 min of training and 6.3 min of tuning).
 name: tornado
 seed: 1
 env:
