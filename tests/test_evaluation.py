@@ -112,8 +112,9 @@ def test_eval_refuses_missing_and_corrupt_policy(tmp_path):
     assert str(truncated) in one_line_error(runner.invoke(app, ["eval", "--policy", str(truncated)]))
 
 
-def test_unknown_scenario_is_one_line_error():
-    assert "no such scenario" in one_line_error(CliRunner().invoke(app, ["baseline", "--scenario", "nope"]))
+def test_unknown_scenario_is_one_line_error_listing_every_shipped_one():
+    line = one_line_error(CliRunner().invoke(app, ["baseline", "--scenario", "nope"]))
+    assert "no such scenario" in line and "chase-wd-8500" in line and "lmpl-wd-8500" in line
 
 
 def test_eval_and_baseline_commands_write_run_folders(tmp_path):

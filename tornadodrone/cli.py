@@ -183,7 +183,9 @@ def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke r
 
 
 ScenarioOpt = Annotated[
-    str, typer.Option(help="Scenario id (spl, lmpl, cmpl, ctl, spl-wd-4500, ...), 'all', or a .yaml path.")
+    str,
+    typer.Option(help="Scenario id (spl, lmpl, cmpl, ctl, spl-wd-4500, ..., chase), 'all' (the paper's eight), "
+                 "or a .yaml path."),
 ]
 EpisodesOpt = Annotated[
     int | None, typer.Option(help=f"Episodes per scenario, 1-{MAX_EPISODES} (default: the profile's).")

@@ -784,8 +784,9 @@ def resolve_scenarios(name: str) -> list[ProfilePath]:
         try:
             paths.append(resolve_profile(item, "scenarios"))
         except ProfileError:
-            known = ", ".join(SCENARIOS)
-            raise ProfileError(f"{item}: no such scenario (known: {known}, all, or a .yaml path)") from None
+            known = ", ".join(dict.fromkeys([*SCENARIOS, *_known_ids("scenarios")]))  # the paper's first, then chase...
+            raise ProfileError(f"{item}: no such scenario (known: {known}; all: the paper's eight; "
+                               f"or a .yaml path)") from None  # fmt: skip
     return paths
 
 
