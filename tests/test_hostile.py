@@ -667,6 +667,13 @@ def test_fly_into_an_existing_run_folder_leaves_it_untouched(tmp_path, run_copy)
     refused(tmp_path, ["fly", "--out", run_copy], ("already holds",), keep=run_copy, absent=())
 
 
+def test_fly_pad_vicon_without_a_vicon_is_exit_6_with_a_log(tmp_path):
+    """`tornado fly --pad vicon` is a real flight (profile vicon); no server answers: one line, exit 6, log kept."""
+    line = refused(tmp_path, ["fly", "--pad", "vicon", "--out", "o"], ("vicon://", "no vicon server"), code=6,
+                   absent=())  # fmt: skip
+    assert "flight log: o" in line and json.loads((tmp_path / "o" / "run.json").read_text())["exit_code"] == 6
+
+
 def test_fly_with_an_empty_out_leaves_the_run_in_the_current_folder_untouched(tmp_path, run_copy):
     """``--out ''`` (an unset shell variable) is refused, not read as the current folder."""
     refused(run_copy, ["fly", "--out", ""], ("--out", "empty"), keep=run_copy, absent=())

@@ -1,6 +1,7 @@
 """Motion capture through the motioncapture package against a real VRPN server (build/vrpn/vrpn_feeder)."""
 
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -123,3 +124,14 @@ def test_the_feeder_is_found_outside_a_checkout(tmp_path, monkeypatch):
         vrpn_feeder.feeder_path()
     monkeypatch.setenv(vrpn_feeder.FEEDER_ENV, str(on_path))
     assert vrpn_feeder.feeder_path() == on_path
+
+
+@pytest.mark.parametrize("kind, host", [("vicon", "127.0.0.1:1"), ("optitrack", "127.0.0.1")])
+def test_a_backend_whose_connect_would_freeze_the_process_fails_at_the_deadline(kind, host):
+    """libmotioncapture's vicon backend retries Connect forever holding the GIL: a child process probes first."""
+    code = ("import sys\nfrom tornadodrone.link.mocap import MocapError, MotionCaptureSource\n"
+            "try:\n    MotionCaptureSource(sys.argv[1], sys.argv[2], 'cf', 'pad', timeout_s=1.0)\n"
+            "except MocapError as exc:\n    print(exc)\n")  # fmt: skip
+    res = subprocess.run([sys.executable, "-c", code, kind, host], capture_output=True, text=True, timeout=120,
+                         cwd=ROOT)  # fmt: skip
+    assert res.stdout.strip() == f"{kind}://{host}: no {kind} server answered within 1.0 s", res.stdout + res.stderr

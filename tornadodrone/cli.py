@@ -424,11 +424,16 @@ def replay(
     console.print(f"replay: {path}")
 
 
+REAL_MOCAP = ("vicon", "optitrack", "qualisys")
+
+
 @app.command()
 def fly(
     profile: Annotated[
-        str, typer.Option(help="Flight profile: a .yaml path or an id in profiles/flight/ (./profiles, then shipped).")
-    ] = "dry-run",
+        str | None,
+        typer.Option(help="Flight profile: a .yaml path or an id in profiles/flight/ (./profiles, then shipped); "
+                          "default: dry-run, or vicon (a real flight) when --pad names vicon, optitrack or qualisys."),
+    ] = None,
     policy: Annotated[
         Path | None, typer.Option(help="Actor file; default: the profile's, else the bundled agent.")
     ] = None,
@@ -453,6 +458,8 @@ def fly(
     from tornadodrone.link.flight import fly_profile
     from tornadodrone.policy import BUNDLED_POLICY, Agent, PolicyError
 
+    if profile is None:  # `tornado fly --pad vicon` means a real flight with that mocap system
+        profile = "vicon" if pad in REAL_MOCAP else "dry-run"
     try:
         profile = resolve_profile(profile, "flight")
         prof = load_profile(profile)

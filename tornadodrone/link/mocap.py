@@ -5,6 +5,8 @@ Quaternions are scalar-last ``[qx, qy, qz, qw]``, positions [m, world].
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 from typing import NamedTuple, Protocol
@@ -61,6 +63,27 @@ class MocapError(Exception):
     """No usable motion-capture stream; the message is one line naming the host."""
 
 
+# Backends whose connect call loops or blocks without releasing the GIL when no server answers, so no
+# thread can time it out (libmotioncapture's vicon.cpp retries Connect forever; optitrack waits on a
+# reply): measured here, `motioncapture.connect("vicon", {"hostname": "vicon"})` froze every thread.
+PROBED_KINDS = ("vicon", "optitrack", "qualisys")
+_PROBE = "import motioncapture, sys; motioncapture.connect(sys.argv[1], {'hostname': sys.argv[2]}); print('ok')"
+
+
+def probe_server(kind: str, host: str, timeout_s: float) -> str | None:
+    """Connect once from a child process, killed after ``timeout_s``: None if the server answered,
+    else why not (one line)."""
+    try:
+        res = subprocess.run([sys.executable, "-c", _PROBE, kind, host], capture_output=True, text=True,
+                             timeout=timeout_s, stdin=subprocess.DEVNULL)  # fmt: skip
+    except subprocess.TimeoutExpired:
+        return f"no {kind} server answered within {timeout_s:.1f} s"
+    if res.returncode == 0 and res.stdout.strip() == "ok":
+        return None
+    lines = [ln for ln in res.stderr.strip().splitlines() if ln.strip()]
+    return lines[-1] if lines else f"connect failed (exit {res.returncode})"
+
+
 class MotionCaptureSource:
     """Drone and pad poses from a motion-capture system through the ``motioncapture`` package.
 
@@ -68,6 +91,8 @@ class MotionCaptureSource:
     of each body with the time it arrived; :meth:`read` returns a frame once both bodies have a
     pose newer than the last frame returned. Construction waits at most ``timeout_s`` for both
     bodies (some backends block forever when no server answers; the worker thread absorbs that).
+    A backend in ``PROBED_KINDS`` is first connected to from a child process, also within
+    ``timeout_s``, because its connect call would freeze this one.
     """
 
     def __init__(self, kind: str, host: str, drone_body: str, pad_body: str, timeout_s: float = 3.0) -> None:
@@ -78,6 +103,10 @@ class MotionCaptureSource:
         self._stop = threading.Event()
         self._last_t = -np.inf
         self._lock = threading.Lock()
+        if kind in PROBED_KINDS:
+            why = probe_server(kind, host, timeout_s)
+            if why is not None:
+                raise MocapError(f"{kind}://{host}: {why}")
         self._thread = threading.Thread(target=self._work, daemon=True)
         self._thread.start()
         deadline = time.monotonic() + timeout_s
