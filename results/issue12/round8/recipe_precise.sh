@@ -1,0 +1,10 @@
+#!/bin/bash
+# One seed of the recipe, end to end, with timestamps: train, then the staged tune.
+set -e
+cd /work/main; source .venv/bin/activate
+S=$1; O=/work/exp8/precise$S
+echo "train start $(date +%s) $(date)"
+tornado -q train --profile /work/exp8/precise.yaml --seed $S --out $O > /work/exp8/train_precise$S.log 2>&1
+echo "train end $(date +%s) $(date)"
+python scripts/tune_guidance.py $O/final.safetensors /work/exp8/precise${S}_tuned.safetensors > /work/exp8/tune_precise$S.txt 2>&1
+echo "tune end $(date +%s) $(date)"
