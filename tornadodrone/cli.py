@@ -14,7 +14,7 @@ import sys
 import time
 from contextlib import nullcontext
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, get_args
 
 import typer
 from rich.console import Console
@@ -25,9 +25,11 @@ import tornadodrone
 from tornadodrone.errors import ExitCode, TornadoError
 from tornadodrone.outdir import is_report_entry, is_run_entry, prepare_output_folder
 from tornadodrone.profiles import (
+    DRY_RUN_MOCAP,
     MAX_EPISODES,
     MAX_TRAIN_STEPS,
     SEED_MAX,
+    MocapType,
     Profile,
     ProfileError,
     dump_profile,
@@ -424,7 +426,7 @@ def replay(
     console.print(f"replay: {path}")
 
 
-REAL_MOCAP = ("vicon", "optitrack", "qualisys")
+REAL_MOCAP = tuple(t for t in get_args(MocapType) if t not in DRY_RUN_MOCAP)  # vicon, optitrack, qualisys
 
 
 @app.command()

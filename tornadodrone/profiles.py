@@ -505,6 +505,7 @@ class EmulatorConfig(_Strict):
 
 
 MocapType = Literal["sim", "vrpn", "vicon", "optitrack", "qualisys"]
+DRY_RUN_MOCAP = ("sim", "vrpn")  # what a dry run's emulator can feed; the others need a real system
 ShortText = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[^\x00-\x1f\x7f]+$")]
 
 
@@ -577,7 +578,7 @@ class FlightConfig(_Strict):
     def _mocap_source(self) -> FlightConfig:
         if self.mocap.type == "sim" and self.emulator is None:
             raise ValueError("mocap.type sim reads the emulator's world: add an emulator block (dry run)")
-        if self.mocap.type != "sim" and self.emulator is not None and self.mocap.type != "vrpn":
+        if self.emulator is not None and self.mocap.type not in DRY_RUN_MOCAP:
             raise ValueError(f"a dry run can publish its poses over vrpn only, not {self.mocap.type}")
         return self
 

@@ -174,9 +174,7 @@ def resolve_base(profile: SweepProfile, source: Path) -> Path:
     """The base training profile's path: beside the sweep profile, else from the working directory,
     else a training profile id (``tornado``: ``profiles/train/tornado.yaml`` or the packaged copy)."""
     beside = source.parent / profile.base
-    if beside.is_file():
-        return beside
-    return Path(profile.base) if Path(profile.base).is_file() else Path(resolve_profile(profile.base, "train"))
+    return beside if beside.is_file() else Path(resolve_profile(profile.base, "train"))  # a path, else an id
 
 
 def parse_sweep_profile(data: Any, source: str | Path) -> tuple[SweepProfile, Profile]:
