@@ -403,3 +403,14 @@ def test_velocity_and_hover_setpoints_move_the_drone(emu, scf):
     assert emu.world.pos[0, 2] > 0.8 and abs(emu.world.pos[0, 0] - x0) < 0.1
     cmd.send_stop_setpoint()
     assert emu.wait_for(lambda e: not e.motors, 1)
+
+
+def test_the_default_emulator_world_has_a_clear_floor_and_pad_true_is_the_scenarios():
+    from tornadodrone.link.emulate import emulator_env, load_emulate_config
+    from tornadodrone.profiles import resolve_profile
+
+    shipped = load_emulate_config(resolve_profile("emulator", "flight"), {})
+    tile = emulator_env(shipped).pad
+    assert not shipped.pad and tile.size_m == tile.top_height_m == 0.02 and tile.motions == ["static"]
+    cube = emulator_env(load_emulate_config(resolve_profile("emulator", "flight"), {"pad": True})).pad
+    assert cube.size_m == 0.5 and cube.motions == ["linear"]  # LMPL's own pad

@@ -17,15 +17,17 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
 
 
-def _start(*args):
-    cmd = [sys.executable, "-m", "tornadodrone.cli", "emulate", "--port", "0", "--scenario", "spl", *args]
+def _start(*args, scenario=("--scenario", "spl")):
+    cmd = [sys.executable, "-m", "tornadodrone.cli", "emulate", "--port", "0", *scenario, *args]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
-def _ready(proc) -> str:
+def _ready(proc, line_out: list | None = None) -> str:
     for line in proc.stdout:
         if line.startswith(READY_PREFIX):
+            if line_out is not None:
+                line_out.append(line)
             return line[len(READY_PREFIX) :].split()[0]
     raise AssertionError(f"no ready line: {proc.stderr.read()[-2000:]}")
 
@@ -84,3 +86,19 @@ def test_emulate_bad_input_is_one_line_and_exit_2(args, what):
     cmd = [sys.executable, "-m", "tornadodrone.cli", "emulate", *args]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and what in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("args, world", [((), "scenario lmpl without its pad"),  # the default: a clear floor
+                                         (("--scenario", "spl"), "scenario spl,"),  # a scenario's world: its pad
+                                         (("--scenario", "spl", "--no-pad"), "scenario spl without its pad"),
+                                         (("--pad",), "scenario lmpl,")])  # fmt: skip
+def test_emulate_says_which_world_it_flies(args, world):
+    proc = _start(*args, scenario=())
+    try:
+        ready: list[str] = []
+        _ready(proc, ready)
+        assert world in ready[0]
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=10)
+    finally:
+        proc.kill()

@@ -27,25 +27,26 @@ import numpy as np
 import pytest
 
 from tornadodrone.link import firmware_toc as toc
+from tornadodrone.link.emulate import emulator_env, load_emulate_config
 from tornadodrone.link.emulator import CrazyflieEmulator
-from tornadodrone.profiles import load_profile, resolve_scenarios
+from tornadodrone.profiles import resolve_profile
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "build" / "cflib" / "src" / "examples"
-START = (-0.8, 0.0)
+CFG = load_emulate_config(resolve_profile("emulator", "flight"), {})  # `tornado emulate`'s own defaults
+START = CFG.drone_start_m
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not EXAMPLES.is_dir(),
                                                    reason="run tools/fetch_cflib_examples.sh (make test does)")]
 
 
 def _env():
-    """A still world whose pad is a 2 cm cube, so that the examples' flights around the origin do not hit it."""
-    env = load_profile(resolve_scenarios("spl")[0]).env
-    return env.model_copy(update={"pad": env.pad.model_copy(update={"size_m": 0.02, "top_height_m": 0.02})})
+    """The world `tornado emulate` flies by default: its pad a 2 cm tile at rest, so the floor is clear."""
+    return emulator_env(CFG)
 
 
 @pytest.fixture
 def emu():
-    with CrazyflieEmulator(_env(), port=0, drone_start_m=START, decks=("bcFlow2",), trace=True) as e:
+    with CrazyflieEmulator(_env(), port=0, drone_start_m=START, seed=CFG.seed, decks=CFG.decks, trace=True) as e:
         yield e
 
 

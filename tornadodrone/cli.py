@@ -514,7 +514,14 @@ def emulate(
         str, typer.Option(help="Profile with an `emulate` section: a .yaml path or an id in profiles/flight/.")
     ] = "emulator",
     port: Annotated[int | None, typer.Option(help="UDP port (default: the profile's, 19850).")] = None,
-    scenario: Annotated[str | None, typer.Option(help="Scenario whose world the drone flies in.")] = None,
+    scenario: Annotated[
+        str | None, typer.Option(help="Scenario whose world the drone flies in, its pad included (unless --no-pad).")
+    ] = None,
+    pad: Annotated[
+        bool | None,
+        typer.Option("--pad/--no-pad", help="Fly the scenario's pad (a 0.5 m cube), or a 2 cm tile at rest in its "
+                     "place (the default profile's, so programs flying round the origin meet nothing)."),
+    ] = None,
     controller: Annotated[
         str | None, typer.Option(help="Onboard controller: crazyflie-pid (the firmware's, default) or dsl.")
     ] = None,
@@ -523,11 +530,14 @@ def emulate(
     """Serve an emulated Crazyflie that unmodified cflib programs fly (URI udp://HOST:PORT) until Ctrl-C.
 
     Prints "ready: URI" once it listens, then a status line (client, flight state, packets,
-    garbage). Exit codes: 0 stopped by Ctrl-C / SIGTERM; 2 bad profile, option or busy port.
+    garbage). The default world has a clear floor; `--scenario lmpl` flies LMPL's moving pad.
+    Exit codes: 0 stopped by Ctrl-C / SIGTERM; 2 bad profile, option or busy port.
     """
     from tornadodrone.link.emulate import load_emulate_config, serve
 
-    overrides = {"port": port, "scenario": scenario, "controller": controller}
+    if pad is None and scenario is not None:
+        pad = True  # asking for a scenario's world asks for its pad
+    overrides = {"port": port, "scenario": scenario, "controller": controller, "pad": pad}
     try:
         cfg = load_emulate_config(resolve_profile(profile, "flight"), overrides)
         if vrpn:

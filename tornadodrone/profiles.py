@@ -615,6 +615,9 @@ class EmulateConfig(_Strict):
         "crazyflie-pid", description="onboard controller: crazyflie-pid (the firmware's PID cascade) or dsl"
     )
     decks: tuple[ShortText, ...] = Field(("bcFlow2",), description="deck drivers reported present (deck.<name> = 1)")
+    pad: bool = Field(
+        False, description="fly the scenario's pad; false: a 2 cm tile at rest stands in for it, so the floor is clear"
+    )
     auto_arm: bool = Field(True, description="armed from power-on, as a Crazyflie 2.x (else arm through cflib)")
     status_period_s: float = Field(1.0, gt=0, le=MAX_DURATION_S, description="how often the status line is printed")
     vrpn: EmulateVrpnConfig = EmulateVrpnConfig()

@@ -1,7 +1,8 @@
 # `tornado emulate`: an emulated Crazyflie on udp://127.0.0.1:19850 that unmodified cflib
 # programs fly (export CFLIB_URI=udp://127.0.0.1:19850 for bitcraze's examples).
-# It flies the LMPL scenario's world: the pad (a 0.5 m cube) moves within ~1 m of the origin,
-# so programs flying low near the origin can hit it; pass --scenario spl for a still pad.
+# It flies the LMPL scenario's world without its pad (pad: false): a 2 cm tile lies still in its
+# place, so programs flying anywhere round the origin meet nothing. --pad (or --scenario ID) flies
+# the scenario's pad, a 0.5 m cube (LMPL's moves within ~1 m of the origin; --scenario spl: still).
 name: emulator
 emulate:
   host: 127.0.0.1
@@ -10,6 +11,7 @@ emulate:
   seed: 0
   drone_start_m: [-0.8, 0.0]   # rests here on the floor before take-off
   controller: crazyflie-pid    # the firmware's PID cascade at its 1 kHz tick (or dsl: gym-pybullet-drones' PID)
+  pad: false                   # the scenario's pad is a 2 cm tile at rest (true: its 0.5 m cube, moving)
   decks: [bcFlow2]             # reported present: examples that need a flow deck fly
   auto_arm: true               # armed at power-on like a Crazyflie 2.x; false: arm through cflib
   status_period_s: 1.0

@@ -15,6 +15,7 @@ from typing import Any, TextIO
 
 from tornadodrone.profiles import (
     EmulateConfig,
+    EnvConfig,
     ProfileError,
     load_profile,
     parse_profile,
@@ -40,6 +41,21 @@ def load_emulate_config(path: str | Path | None, overrides: dict[str, Any]) -> E
     return cfg
 
 
+def emulator_env(cfg: EmulateConfig) -> EnvConfig:
+    """The world the emulator flies: ``cfg.scenario``'s under ``cfg.controller``.
+
+    With ``cfg.pad`` false the pad is a 2 cm tile lying still where the scenario starts it, so a
+    program flying anywhere above the floor meets nothing: bitcraze's examples fly around the
+    origin, where a scenario's 0.5 m cube stands or moves. (The world always holds a pad; VRPN
+    publishes the tile.)
+    """
+    env = with_controller(load_profile(resolve_scenarios(cfg.scenario)[0]), cfg.controller, "emulate.controller").env
+    if cfg.pad:
+        return env
+    tile = env.pad.model_copy(update={"size_m": 0.02, "top_height_m": 0.02, "motions": ["static"], "tilt_max_deg": 0.0})
+    return env.model_copy(update={"pad": tile})
+
+
 def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | None = None) -> int:
     """Run the emulator until ``stop`` is set or SIGINT/SIGTERM; print the ready line and status lines.
 
@@ -48,7 +64,7 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
     """
     from tornadodrone.link.emulator import CrazyflieEmulator
 
-    env = with_controller(load_profile(resolve_scenarios(cfg.scenario)[0]), cfg.controller, "emulate.controller").env
+    env = emulator_env(cfg)
     stop = stop or threading.Event()
     tty = out.isatty()
 
@@ -69,7 +85,8 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
             v = cfg.vrpn
             feeder = VrpnPoseFeeder(emu, v.port, v.drone_body, v.pad_body, v.rate_hz, v.noise_m, None, False, cfg.seed)
             say(f"vrpn: {v.drone_body}@localhost:{v.port}, {v.pad_body}@localhost:{v.port}")
-        say(f"{READY_PREFIX}{emu.uri}  (scenario {cfg.scenario}, controller {cfg.controller}; Ctrl-C stops)")
+        world = f"scenario {cfg.scenario}" if cfg.pad else f"scenario {cfg.scenario} without its pad"
+        say(f"{READY_PREFIX}{emu.uri}  ({world}, controller {cfg.controller}; Ctrl-C stops)")
         try:
             while not stop.wait(cfg.status_period_s):
                 line = emu.status_line()
