@@ -18,7 +18,7 @@ from tornadodrone.errors import BadInputError
 from tornadodrone.policy import BUNDLED_POLICY, MlpActor, PolicyError
 from tornadodrone.policy.actor import FORMAT, random_actor
 from tornadodrone.policy.agent import Agent, training_meta
-from tornadodrone.profiles import Profile, ProfileError, dump_profile, load_profile, parse_profile
+from tornadodrone.profiles import Profile, ProfileError, dump_profile, load_profile, parse_profile, parse_yaml_text
 
 # What an exported actor always carries (dimensions are the random actor's own).
 TRAINED_META = {k: v for k, v in training_meta(Profile()).items() if k not in ("obs_dim", "act_dim")}
@@ -90,7 +90,27 @@ BAD_PROFILES = {
     "deep_block": ("x:\n" + "".join("  " * i + "a:\n" for i in range(1, 100)), "nested deeper"),
     "not_a_mapping": ("- 1\n- 2\n", "expected a mapping"),
     "bad_yaml": ("env: [1, 2\n", "not valid YAML at line"),
+    "duplicate_top_key": ("seed: 1\nname: a\nseed: 2\n", "line 3: duplicate key 'seed'"),
+    "duplicate_nested_key": ("env:\n  pad: {size_m: 0.3, motions: [static], size_m: 0.4}\n", "duplicate key 'size_m'"),
 }
+
+
+@pytest.mark.parametrize("sweep", ["sweep/seeds", "sweep/search", "sweep/agent"])
+def test_check_validates_a_shipped_sweep_profile_and_its_base(sweep):
+    res = invoke("check", sweep)
+    assert res.exit_code == 0 and "ok — sweep" in res.stdout and "base 'tornado'" in res.stdout, res.output
+
+
+def test_check_names_a_sweep_profiles_bad_field(tmp_path):
+    (tmp_path / "s.yaml").write_text("name: s\nbase: tornado\nseedz: [1]\n")
+    assert "seedz" in error_line(invoke("check", tmp_path / "s.yaml"))
+    (tmp_path / "b.yaml").write_text("name: s\nbase: nope\n")
+    assert "nope: no such train profile" in error_line(invoke("check", tmp_path / "b.yaml"))
+
+
+def test_the_same_key_in_sibling_mappings_and_in_lists_is_no_duplicate():
+    text = "env:\n  pad: {size_m: 0.3, motions: [static, static]}\n  wind: {size_m: 1}\nevaluation: {seed: 1}\nseed: 2"
+    assert parse_yaml_text(text)["seed"] == 2 and parse_yaml_text("- {a: 1}\n- {a: 2}\n") == [{"a": 1}, {"a": 2}]
 
 
 @pytest.mark.parametrize("case", sorted(BAD_PROFILES))
@@ -251,7 +271,7 @@ def test_oserror_anywhere_in_a_command_is_one_line_naming_the_path(tmp_path, mon
     def broken(*_a, **_k):
         raise OSError(28, "No space left on device", str(tmp_path / "deep" / "file"))
 
-    monkeypatch.setattr(cli, "load_profile", broken)
+    monkeypatch.setattr(cli, "read_yaml_file", broken)
     line = error_line(invoke("check", ROOT / "profiles" / "default.yaml"))
     assert "No space left" in line and "deep/file" in line
 

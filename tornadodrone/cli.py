@@ -22,7 +22,7 @@ from rich.table import Table
 from typer.core import TyperGroup
 
 import tornadodrone
-from tornadodrone.errors import ExitCode, TornadoError
+from tornadodrone.errors import BadInputError, ExitCode, TornadoError
 from tornadodrone.outdir import is_report_entry, is_run_entry, prepare_output_folder
 from tornadodrone.profiles import (
     DRY_RUN_MOCAP,
@@ -34,6 +34,8 @@ from tornadodrone.profiles import (
     ProfileError,
     dump_profile,
     load_profile,
+    parse_profile,
+    read_yaml_file,
     resolve_profile,
     resolve_scenarios,
     with_controller,
@@ -153,11 +155,15 @@ def check(
     ],
     resolved: Annotated[Path | None, typer.Option(help="Also write the profile with every default filled in.")] = None,
 ) -> None:
-    """Validate a profile; print its name and task, or one line naming the bad field (exit 2)."""
+    """Validate a profile (a sweep profile too); print its name and task, or one line naming the bad field (exit 2)."""
     try:
         profile = resolve_profile(profile)
-        prof = load_profile(profile)
-    except ProfileError as exc:
+        data = read_yaml_file(profile)
+        if isinstance(data, dict) and "base" in data:  # a sweep profile: its own fields, then its base's
+            _check_sweep(data, Path(str(profile)), resolved)
+            return
+        prof = parse_profile(data, str(profile))
+    except BadInputError as exc:
         _fail(str(exc))
     env = prof.env
     console.print(
@@ -167,6 +173,16 @@ def check(
     )
     if resolved is not None:
         dump_profile(prof, resolved)
+
+
+def _check_sweep(data: dict, path: Path, resolved: Path | None) -> None:
+    from tornadodrone.sweep.config import parse_sweep_profile
+
+    if resolved is not None:
+        raise BadInputError(f"--resolved: {path} is a sweep profile; `tornado check` its base for the resolved form")
+    sweep, base = parse_sweep_profile(data, path)
+    space = f"{len(sweep.search.space)} parameter(s) x {len(sweep.seeds)} seed(s)"
+    console.print(f"{path}: ok — sweep '{sweep.name}', {sweep.search.method} over {space}, base '{base.name}'")
 
 
 @app.command()

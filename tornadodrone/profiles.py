@@ -663,22 +663,31 @@ _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's C parser wh
 
 
 def _check_events(text: str) -> None:
-    """Refuse aliases and deep nesting from the event stream, before anything is composed or expanded.
+    """Refuse aliases, duplicate keys and deep nesting from the event stream, before anything is composed.
 
     Aliases are refused outright (a profile never needs them), which rules out alias bombs
     ("billion laughs"); nesting is capped at :data:`MAX_YAML_DEPTH` collections. Events are a
     flat stream, so neither check recurses however deep the input.
     """
-    depth = 0
+    # One entry per open collection: None for a sequence; for a mapping, [keys seen, next is a key].
+    open_: list[list | None] = []
     for event in yaml.parse(text, Loader=_LOADER):
         if isinstance(event, yaml.AliasEvent):
             raise _YamlRefused("YAML aliases (*name) are not allowed in a profile", event.start_mark)
+        top = open_[-1] if open_ else None
+        if isinstance(event, yaml.ScalarEvent | yaml.MappingStartEvent | yaml.SequenceStartEvent) and top:
+            keys, is_key = top
+            if is_key and isinstance(event, yaml.ScalarEvent):
+                if event.value in keys:  # PyYAML would keep the last silently; a profile means one of them
+                    raise _YamlRefused(f"duplicate key {_one_line(event.value, 40)!r}", event.start_mark)
+                keys.add(event.value)
+            top[1] = not is_key
         if isinstance(event, yaml.MappingStartEvent | yaml.SequenceStartEvent):
-            depth += 1
-            if depth > MAX_YAML_DEPTH:
+            open_.append([set(), True] if isinstance(event, yaml.MappingStartEvent) else None)
+            if len(open_) > MAX_YAML_DEPTH:
                 raise _YamlRefused(f"nested deeper than {MAX_YAML_DEPTH} levels", event.start_mark)
         elif isinstance(event, yaml.MappingEndEvent | yaml.SequenceEndEvent):
-            depth -= 1
+            open_.pop()
 
 
 def _one_line(text: str, limit: int = 120) -> str:
@@ -712,7 +721,10 @@ def parse_profile(data: Any, source: str = "<profile>") -> Profile:
 
 
 def parse_yaml_text(text: str, source: str = "<profile>") -> Any:
-    """Parse YAML ``text`` (no aliases, no tags beyond YAML's own, at most 32 levels); raise :class:`ProfileError`."""
+    """Parse YAML ``text`` (no aliases, no duplicate keys, no tags beyond YAML's own, at most 32 levels).
+
+    Raises :class:`ProfileError` naming the line.
+    """
     if len(text) > MAX_PROFILE_BYTES:
         raise ProfileError(f"{source}: larger than {MAX_PROFILE_BYTES >> 10} KiB: not a profile")
     try:
