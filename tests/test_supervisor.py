@@ -140,3 +140,29 @@ def test_safe_target_clips_into_the_fence_and_refuses_non_finite():
     for bad in (math.nan, math.inf, -math.inf):
         assert safe_target(np.array([0.0, bad, 1.0]), FENCE) is None
     assert finite_frame(np.zeros(3), np.array([0, 0, 0, 1.0])) and not finite_frame(np.array([0, math.nan, 0]))
+
+
+def test_the_shipped_touchdown_height_lies_between_resting_and_the_ground_effect_cushion():
+    """Pushed down onto the pad from a hover 10 cm above it, the drone floats in ground effect at
+    3-4.5 cm for a while, then rests: touchdown must mean resting (the simulator's contact), not floating."""
+    from tornadodrone.env.world import World
+    from tornadodrone.profiles import FlightConfig, load_profile, resolve_profile
+
+    env = load_profile(resolve_profile("lmpl", "scenarios")).env
+    world = World(env, n=1, cut_motors=False)
+    world.reset(seeds=np.array([1], dtype=np.uint64))
+    world.pos[0], world.vel[0] = world.pad.pos[0] + [0.0, 0.0, 0.1], world.pad.vel[0]
+    heights = []
+    for k in range(6 * env.policy_hz):
+        world.status[0] = 0  # keep flying after contact, as the emulator does
+        target = world.pad.pos.copy()
+        target[0, 2] += 0.1 if k < 3 * env.policy_hz else -0.05
+        world.step(target)
+        heights.append(float(world.pos[0, 2] - world.pad.pos[0, 2]))
+    pushed = np.array(heights[3 * env.policy_hz :])
+    floating = pushed[(pushed > 0.03) & (np.arange(pushed.size) > 5)]  # after the first 5 steps of the push
+    resting = pushed[-1]
+    assert floating.size >= 5  # the cushion is there, for at least 5 policy steps
+    shipped = [load_profile(resolve_profile(p, "flight")).flight.touchdown_height_m for p in ("dry-run", "vicon")]
+    for height_m in (FlightConfig.model_fields["touchdown_height_m"].default, *shipped):
+        assert resting + 0.005 < height_m < floating.min(), (height_m, resting, floating.min())
