@@ -237,3 +237,19 @@ def test_trial_profile_sets_dotted_fields_seed_and_threads():
     assert prof.train.learning_rate == 0.003 and prof.env.action_scale_m == 0.2
     assert prof.seed == 9 and prof.train.steps == 100 and prof.train.torch_threads == 1
     assert prof.train.batch_size == TINY_BASE["train"]["batch_size"]  # the rest is the base's
+
+
+def test_an_unreachable_cluster_leaves_no_sweep_folder(tmp_path, monkeypatch):
+    """The cluster is joined before anything is written, so a retry starts from a clean --out."""
+    import tornadodrone.sweep.cluster as cluster
+    from tornadodrone.errors import BadInputError
+    from tornadodrone.sweep.run import run_sweep
+
+    def unreachable(address=None, num_cpus=None):
+        raise BadInputError(f"--address {address}: cannot connect to Ray (no GCS answered)")
+
+    monkeypatch.setattr(cluster, "connect", unreachable)
+    out = tmp_path / "sweep"
+    with pytest.raises(BadInputError, match="cannot connect"):
+        run_sweep(write_sweep(tmp_path, seeds=[1]), out, address="10.255.255.1:6379")
+    assert not out.exists()

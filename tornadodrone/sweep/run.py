@@ -190,6 +190,9 @@ def run_sweep(
         sweep_dir = Path(out_dir or Path("runs") / f"sweep-{prof.name}-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
         if (sweep_dir / RAY_DIR).exists():
             raise BadInputError(f"{sweep_dir}: already holds a sweep (use --resume {sweep_dir})")
+    t0 = time.perf_counter()
+    connect(address)  # before anything is written: an unreachable cluster leaves no half-made folder
+    if resume is None:
         sweep_dir.mkdir(parents=True, exist_ok=True)
         dump_profile(base, sweep_dir / "base.yaml")
         resolved = prof.model_dump(mode="json") | {"base": "base.yaml"}
@@ -197,8 +200,6 @@ def run_sweep(
     base_data = base.model_dump(mode="json")
     # Save Tune's experiment state often: it is small, and a kill then loses at most a second.
     os.environ.setdefault("TUNE_GLOBAL_CHECKPOINT_S", "1")
-    t0 = time.perf_counter()
-    connect(address)
     if resume is not None and not _can_restore(sweep_dir):
         raise BadInputError(f"{resume}: Tune's experiment state is missing or unreadable")
     results = _tuner(prof, base_data, sweep_dir, log, restore=resume is not None).fit()
