@@ -60,8 +60,9 @@ def test_shards_merge_to_the_single_process_files(tmp_path, controller):
 
 def tornado(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_ADDRESS": ""}
+    # The timeout is a deadline only: Ray on a starved machine is slow (test_sweep.SWEEP_DEADLINE_S).
     return subprocess.run([sys.executable, "-m", "tornadodrone.cli", *args], env=env, capture_output=True,
-                          text=True, timeout=600)  # fmt: skip
+                          text=True, timeout=1800)  # fmt: skip
 
 
 @pytest.mark.slow
