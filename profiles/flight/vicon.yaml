@@ -11,7 +11,7 @@ flight:
   start_height_m: 1.2
   takeoff_s: 2.5
   setpoint_hz: 100.0
-  touchdown_height_m: 0.02   # touching: a resting cf2x's centre is 1.25 cm above the pad top (0.035 fired in ground effect, 3.5-4.5 cm up)
+  touchdown_height_m: 0.02   # resting: your drone's mocap origin height above the pad when it sits on it (cf2x centre: 1.25 cm) + ~1 cm
   land_s: 2.5
   safety:
     connect_timeout_s: 5.0
