@@ -255,7 +255,12 @@ def test_an_unreachable_cluster_leaves_no_sweep_folder(tmp_path, monkeypatch):
         raise BadInputError(f"--address {address}: cannot connect to Ray (no GCS answered)")
 
     monkeypatch.setattr(cluster, "connect", unreachable)
-    out = tmp_path / "sweep"
+    out = tmp_path / "runs" / "sweep"
     with pytest.raises(BadInputError, match="cannot connect"):
         run_sweep(write_sweep(tmp_path, seeds=[1]), out, address="10.255.255.1:6379")
-    assert not out.exists()
+    assert not (tmp_path / "runs").exists()  # nor the folder made above it
+    (tmp_path / "kept").mkdir()
+    (tmp_path / "kept" / "notes.txt").write_text("mine")
+    with pytest.raises(BadInputError, match="cannot connect"):
+        run_sweep(write_sweep(tmp_path, seeds=[1]), tmp_path / "kept", address="10.255.255.1:6379")
+    assert (tmp_path / "kept" / "notes.txt").read_text() == "mine"  # a folder that was there stays

@@ -8,6 +8,7 @@ checkpoint (``train(resume=True)``), so finished evaluations are not redone.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -180,6 +181,7 @@ def run_sweep(
     """
     from tornadodrone.sweep.cluster import connect
 
+    made: Path | None = None  # the top folder this call creates for a new sweep
     if resume is not None:
         sweep_dir = Path(resume).resolve()
         if not (sweep_dir / "sweep.yaml").is_file() or not (sweep_dir / RAY_DIR).is_dir():
@@ -190,10 +192,16 @@ def run_sweep(
         sweep_dir = Path(out_dir or Path("runs") / f"sweep-{prof.name}-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
         if (sweep_dir / RAY_DIR).exists():
             raise BadInputError(f"{sweep_dir}: already holds a sweep (use --resume {sweep_dir})")
+        made = next((p for p in (*reversed(sweep_dir.parents), sweep_dir) if not p.exists()), None)
+        sweep_dir.mkdir(parents=True, exist_ok=True)  # a bad --out fails here, before Ray starts
     t0 = time.perf_counter()
-    connect(address)  # before anything is written: an unreachable cluster leaves no half-made folder
+    try:
+        connect(address)
+    except BadInputError:
+        if made is not None:  # an unreachable cluster leaves no half-made folder
+            _remove_empty(sweep_dir, made)
+        raise
     if resume is None:
-        sweep_dir.mkdir(parents=True, exist_ok=True)
         dump_profile(base, sweep_dir / "base.yaml")
         resolved = prof.model_dump(mode="json") | {"base": "base.yaml"}
         (sweep_dir / "sweep.yaml").write_text(yaml.safe_dump(resolved, sort_keys=False))
@@ -208,6 +216,15 @@ def run_sweep(
         log(f"{len(errors)} trial(s) failed; first: {str(errors[0]).splitlines()[0]}")
         print(errors[0], file=sys.stderr)
     return write_results(sweep_dir, time.perf_counter() - t0)
+
+
+def _remove_empty(path: Path, top: Path) -> None:
+    """Remove the empty folders from ``path`` up to ``top`` (one of its parents, or itself)."""
+    for folder in (path, *path.parents):
+        with contextlib.suppress(OSError):  # not empty, or gone: leave it
+            folder.rmdir()
+        if folder == top:
+            return
 
 
 def _can_restore(sweep_dir: Path) -> bool:
