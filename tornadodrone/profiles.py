@@ -675,7 +675,7 @@ def _check_events(text: str) -> None:
         if isinstance(event, yaml.AliasEvent):
             raise _YamlRefused("YAML aliases (*name) are not allowed in a profile", event.start_mark)
         top = open_[-1] if open_ else None
-        if isinstance(event, yaml.ScalarEvent | yaml.MappingStartEvent | yaml.SequenceStartEvent) and top:
+        if isinstance(event, yaml.ScalarEvent | yaml.MappingStartEvent | yaml.SequenceStartEvent) and top is not None:
             keys, is_key = top
             if is_key and isinstance(event, yaml.ScalarEvent):
                 if event.value in keys:  # PyYAML would keep the last silently; a profile means one of them
