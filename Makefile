@@ -24,9 +24,12 @@ vrpn: setup
 cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
+# Two pytest-xdist workers: most slow tests wait on a subprocess, a socket or a real-time flight, so a
+# second worker uses the time. The Ray tests share one worker (xdist_group "ray"), one cluster at a time.
+PYTEST_WORKERS ?= 2
 test: setup vrpn cflib-examples
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
 # a test that waits on a sleep or a wall-clock window instead of an event fails here.

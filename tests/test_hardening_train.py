@@ -18,6 +18,8 @@ from tornadodrone.policy.checkpoint import CheckpointError
 from tornadodrone.policy.train import train
 from tornadodrone.profiles import parse_profile
 
+pytestmark = pytest.mark.xdist_group("tiny-run")  # one worker trains the tiny run, once
+
 # Small enough to train in seconds: 256 steps, an evaluation every 128 steps (2 episodes of 2 s).
 TINY = {
     "name": "tiny-run", "seed": 3, "env": {"episode_s": 2.0},

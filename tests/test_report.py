@@ -19,6 +19,7 @@ from tornadodrone.policy.train import train
 from tornadodrone.profiles import Profile, load_profile, parse_profile, resolve_scenarios
 
 SCEN = ["spl", "lmpl-wd-8500"]
+pytestmark = pytest.mark.xdist_group("report-runs")  # one worker makes the run folders, once
 
 
 @pytest.fixture(scope="module")

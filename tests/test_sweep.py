@@ -14,6 +14,7 @@ import yaml
 from tornadodrone.policy import MlpActor
 
 pytest.importorskip("ray")
+pytestmark = pytest.mark.xdist_group("ray")  # one local Ray cluster at a time under `make test`
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -16,6 +16,7 @@ from tornadodrone.profiles import load_profile, parse_profile, resolve_scenarios
 from tornadodrone.sweep.shard import merge_shards, plan_shards, run_shard
 
 pytest.importorskip("ray")
+pytestmark = pytest.mark.xdist_group("ray")  # one local Ray cluster at a time under `make test`
 
 ROOT = Path(__file__).resolve().parents[1]
 
