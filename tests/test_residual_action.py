@@ -297,3 +297,16 @@ def test_action_cost_charges_the_squared_clipped_action():
     shaped = np.arctanh(free.astype(np.float64))
     np.testing.assert_allclose(np.arctanh(r[1:].astype(np.float64)), shaped[1:] - 0.1 * np.array([1.0, 2.0]),
                                atol=1e-5)  # fmt: skip
+
+
+def test_a_speed_scaled_time_penalty_spares_a_still_pad_and_is_full_on_a_fast_one():
+    env = EnvConfig(reward=RewardConfig(time_penalty=0.2, time_penalty_full_mps=0.2))
+    world = World(env, n=3)
+    world.reset(seeds=np.arange(3, dtype=np.uint64))
+    world.pad.vel[:] = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.4, 0.0]]  # still, half, past full
+    world.pos[:] = world.pad.pos + np.array([0.0, 0.0, 0.5])
+    world.vel[:] = world.pad.vel
+    d = np.linalg.norm(world.pad.pos - world.pos, axis=1)
+    scaled = np.arctanh(landing_reward(world, d, env.reward).astype(np.float64))
+    free = np.arctanh(landing_reward(world, d, env.reward.model_copy(update={"time_penalty": 0.0})).astype(np.float64))
+    np.testing.assert_allclose(free - scaled, [0.0, 0.1, 0.2], atol=1e-5)

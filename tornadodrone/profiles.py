@@ -205,6 +205,11 @@ class RewardConfig(_Strict):
     speed_allow_mps: Speed = Field(0.3, description="relative speed allowed before the speed term bites")
     speed_k: RewardConst = Field(0.5, description="slope of the speed term Delta per m/s above the allowance")
     time_penalty: float = Field(0.0, ge=0, le=MAX_REWARD, description="per-step cost inside the tanh")
+    time_penalty_full_mps: Speed = Field(
+        0.0,
+        description="the time penalty grows with the pad's horizontal speed and is full from this speed on "
+        "(a still pad costs no time); 0: full at every speed",
+    )
     success_bonus: RewardConst = Field(50.0, description="terminal reward on a successful landing")
     precision_weight: float = Field(
         0.0, ge=0, le=1, description="success reward shrinks by this fraction at an offset of precision_scale_m"

@@ -10,7 +10,9 @@ training profile). With ``d`` the distance from the drone to the pad-top centre:
   pad's side while below its top), ``unsafe`` flags a drone below the pad top or within
   ``edge_margin_m`` of its edge close above it, and ``Delta = -speed_k * max(0, |v_rel| -
   speed_allow - d)`` penalises drone-vs-pad speed beyond an allowance that grows with distance;
-  ``time_penalty`` (ours) makes hovering above the pad cost something, so landing pays;
+  ``time_penalty`` (ours) makes hovering above the pad cost something, so landing pays; with
+  ``time_penalty_full_mps`` it scales with the pad's horizontal speed, full from that speed on, so
+  over a still pad only precision pays and over a moving one landing soon does too;
   ``centring_k * lateral`` (ours) makes being off-centre cost something while within
   ``centring_height_m`` above the pad top, so the drone centres before touchdown, not at it;
   ``action_k * |clip(action)|^2`` (ours) makes acting cost something, so a residual that does not
@@ -51,7 +53,11 @@ def landing_reward(world: World, prev_distance: np.ndarray, cfg: RewardConfig,
     unsafe = below_top | near_edge
     v_rel = np.linalg.norm(world.vel - world.pad.vel, axis=1)
     delta = -cfg.speed_k * np.maximum(0.0, v_rel - cfg.speed_allow_mps - d)
-    shaped = cfg.alpha * (prev_distance - d) - u_att - u_rep - cfg.beta * unsafe + delta - cfg.time_penalty
+    time_cost = cfg.time_penalty
+    if cfg.time_penalty_full_mps:
+        pad_speed_mps = np.linalg.norm(world.pad.vel[:, :2], axis=1)
+        time_cost = cfg.time_penalty * np.minimum(1.0, pad_speed_mps / cfg.time_penalty_full_mps)
+    shaped = cfg.alpha * (prev_distance - d) - u_att - u_rep - cfg.beta * unsafe + delta - time_cost
     if cfg.centring_k:
         close_above = (rel[:, 2] >= 0) & (rel[:, 2] < cfg.centring_height_m)
         shaped = shaped - cfg.centring_k * np.where(close_above, np.linalg.norm(rel[:, :2], axis=1), 0.0)
