@@ -25,7 +25,8 @@ cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
 # Two pytest-xdist workers: most slow tests wait on a subprocess, a socket or a real-time flight, so a
-# second worker uses the time. The Ray tests share one worker (xdist_group "ray"), one cluster at a time.
+# second worker uses the time. The Ray tests share one worker (xdist_group "ray"), one cluster at a time,
+# and so does each module whose fixture builds something once (the wheel, run folders, a tiny training).
 PYTEST_WORKERS ?= 2
 test: setup vrpn cflib-examples
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
@@ -35,7 +36,7 @@ test: setup vrpn cflib-examples
 # a test that waits on a sleep or a wall-clock window instead of an event fails here.
 BUSY_CORES ?= $(shell nproc)
 test-busy: setup vrpn cflib-examples
-	PYTHON=$(PYTHON) bash tools/test_busy.sh $(BUSY_CORES) $(BIN)/pytest -q
+	PYTHON=$(PYTHON) bash tools/test_busy.sh $(BUSY_CORES) $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
 lint: setup
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
