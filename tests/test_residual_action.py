@@ -54,6 +54,10 @@ def test_guidance_law_descends_only_over_the_pad_and_caps_its_step():
     assert t[1, 0] < 1.0
     # 5 cm above the top: push 5 cm under it
     np.testing.assert_allclose(t[2], [0.0, 0.0, 0.45])
+    # a deeper push: 20 cm under it, the descent above final_height_m unchanged
+    deep = guidance_target(drone, pad, vel, g.model_copy(update={"final_push_m": 0.2}))
+    np.testing.assert_allclose(deep[2], [0.0, 0.0, 0.3])
+    np.testing.assert_array_equal(deep[:2], t[:2])
 
 
 def test_descend_radius_grows_with_the_pad_speed():
@@ -168,6 +172,13 @@ def test_the_baseline_flies_the_same_guidance_law():
     got = base.targets(m)
     est = base.pad_estimate
     np.testing.assert_array_equal(got, guidance_target(m.drone_pos, est[:, :3], est[:, 3:], prof.baseline))
+
+
+def test_the_baseline_pushes_deeper_on_crazyflie_pid_only():
+    prof = load_profile(resolve_scenarios("lmpl")[0])
+    assert prof.env.controller == "crazyflie-pid"
+    assert prof.baseline.final_push_m == 0.2  # round 10's tuning (the scenarios' baseline.crazyflie_pid)
+    assert with_controller(prof, "dsl").baseline.final_push_m == 0.05  # dsl keeps the section's own
 
 
 def test_a_zero_residual_agent_lands_like_the_guidance_law_and_records_its_mode(tmp_path):

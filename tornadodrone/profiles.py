@@ -286,7 +286,9 @@ class GuidanceConfig(_Strict):
     Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
     within ``descend_radius_m`` (plus ``descend_radius_speed_s`` times the pad's speed above
     ``descend_radius_speed_above_mps``) of where it will be ``descend_lookahead_s`` ahead (unset:
-    the aim point); push down below ``final_height_m``; step at most ``max_step_m``. The defaults
+    the aim point); push down below ``final_height_m``, to ``final_push_m`` under the pad top (the
+    deeper the push, the shorter the ground-effect float before touchdown); step at most
+    ``max_step_m``. The defaults
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
     holds the round-6 one).
 
@@ -308,6 +310,7 @@ class GuidanceConfig(_Strict):
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
+    final_push_m: float = Field(0.05, gt=0, le=10, description="the push's target: this far under the pad top")
     residual_xy_still_mps: float = Field(
         0.0, ge=0, le=100, description="at or below this estimated pad speed the residual moves the target only in z"
     )
@@ -420,6 +423,7 @@ class BaselineTuning(_Strict):
     descend_radius_speed_above_mps: RadiusSpeedFloor | None = None
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float | None = Field(None, gt=0, le=10)
+    final_push_m: float | None = Field(None, gt=0, le=10)
 
 
 class BaselineConfig(_Strict):
@@ -436,6 +440,7 @@ class BaselineConfig(_Strict):
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")
+    final_push_m: float = Field(0.05, gt=0, le=10, description="the push's target: this far under the pad top")
     crazyflie_pid: BaselineTuning | None = Field(
         None, description="constants tuned for env.controller crazyflie-pid; they replace the ones above there"
     )

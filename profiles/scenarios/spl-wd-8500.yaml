@@ -38,3 +38,4 @@ baseline:                  # the section's own constants (the defaults) fly with
     descend_radius_speed_s: 0.0    # 0.9967 at 2.06 cm; round 4's (lookahead 0.5, radius 0.1 + 0.45 s x speed
     descend_lookahead_s: 0.05      # from the aim point): 0.9958 at 2.24 cm
     descend_step_m: 0.15
+    final_push_m: 0.2     # round 10: 5, 10, 20, 30 cm, the rest as above, 200 episodes per family, seed 7

@@ -39,6 +39,7 @@ class GuidanceConstants(Protocol):
     descend_lookahead_s: float | None
     descend_step_m: float
     final_height_m: float
+    final_push_m: float
 
 
 def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps: np.ndarray,
@@ -49,7 +50,7 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     within ``descend_radius_m + descend_radius_speed_s * max(0, |pad xy velocity| -
     descend_radius_speed_above_mps)`` horizontally of the pad ``descend_lookahead_s`` ahead
     (unset: of the aim point), ``descend_step_m`` below the drone, and below ``final_height_m``
-    5 cm under the pad top. The step from the drone is capped at ``max_step_m``. (A drone chasing
+    ``final_push_m`` under the pad top. The step from the drone is capped at ``max_step_m``. (A drone chasing
     the aim point trails it by about its PID's lag, v / 2 s on the firmware's: the speed term, or
     a descend lookahead shorter than ``lookahead_s``, lets a fast pad be landed on.)
 
@@ -68,7 +69,7 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     dist_xy = np.linalg.norm(check - drone_pos_m[:, :2], axis=1)
     height = drone_pos_m[:, 2] - pad_pos_m[:, 2]
     pad_z = pad_pos_m[:, 2]
-    descend_z = np.where(height < g.final_height_m, pad_z - 0.05, drone_pos_m[:, 2] - g.descend_step_m)
+    descend_z = np.where(height < g.final_height_m, pad_z - g.final_push_m, drone_pos_m[:, 2] - g.descend_step_m)
     fast_mps = np.maximum(0.0, np.linalg.norm(pad_vel_mps[:, :2], axis=1) - g.descend_radius_speed_above_mps)
     radius = g.descend_radius_m + g.descend_radius_speed_s * fast_mps
     z = np.where(dist_xy < radius, descend_z, pad_z + g.approach_height_m)
