@@ -28,15 +28,16 @@ cflib-examples: setup
 # second worker uses the time. The Ray tests share one worker (xdist_group "ray"), one cluster at a time,
 # and so does each module whose fixture builds something once (the wheel, run folders, a tiny training).
 PYTEST_WORKERS ?= 2
+PYTEST := $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 test: setup vrpn cflib-examples
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
-	$(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+	$(PYTEST)
 
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
 # a test that waits on a sleep or a wall-clock window instead of an event fails here.
 BUSY_CORES ?= $(shell nproc)
 test-busy: setup vrpn cflib-examples
-	PYTHON=$(PYTHON) bash tools/test_busy.sh $(BUSY_CORES) $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+	PYTHON=$(PYTHON) bash tools/test_busy.sh $(BUSY_CORES) $(PYTEST)
 
 lint: setup
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts

@@ -10,6 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
+from conftest import RAY_DEADLINE_S
 
 from tornadodrone.policy import MlpActor
 
@@ -39,12 +40,6 @@ def write_sweep(tmp_path: Path, **sweep) -> Path:
     path = tmp_path / "sweep.yaml"
     path.write_text(yaml.safe_dump({"name": "tiny", "base": "base.yaml", **sweep}))
     return path
-
-
-# A sweep's deadline, only there so a hung Ray cannot hang the suite. Tune on a starved machine is
-# slow: the optuna case took 38 s alone and 512 s next to two CPU-bound loops (round 9; 600 s ran
-# out once when a CI run shared the machine with three trainings).
-SWEEP_DEADLINE_S = 1800
 
 
 def tornado(*args: str, **kwargs) -> subprocess.Popen:
@@ -97,7 +92,7 @@ def test_optuna_search_with_asha_runs_its_trial_budget(tmp_path):
                        early_stop={"grace_steps": 320, "reduction_factor": 2})  # fmt: skip
     proc = tornado("sweep", "--profile", str(path), "--out", str(tmp_path / "out"), stdout=subprocess.PIPE,
                    stderr=subprocess.PIPE)  # fmt: skip
-    stdout, stderr = proc.communicate(timeout=SWEEP_DEADLINE_S)
+    stdout, stderr = proc.communicate(timeout=RAY_DEADLINE_S)
     assert proc.returncode == 0, stderr[-2000:]
     trials = pd.read_csv(tmp_path / "out" / "trials.csv")
     assert len(trials) == 2 and set(trials["status"]) <= {"finished", "stopped"}
@@ -129,7 +124,7 @@ def test_killed_sweep_resumes_and_finishes_every_trial(tmp_path):
     assert first is not None, "the sweep never reported an evaluation"
     assert not (out / "trials.csv").exists()
     done = tornado("sweep", "--resume", str(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    stdout, stderr = done.communicate(timeout=SWEEP_DEADLINE_S)
+    stdout, stderr = done.communicate(timeout=RAY_DEADLINE_S)
     assert done.returncode == 0, stderr[-2000:]
     trials = pd.read_csv(out / "trials.csv").set_index("trial")
     assert len(trials) == 2 and (trials["status"] == "finished").all() and (trials["steps"] == 3200).all()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import RAY_DEADLINE_S
 
 from tornadodrone.ekf import EkfPidBaseline
 from tornadodrone.evaluation.runner import run_scenario
@@ -61,9 +62,8 @@ def test_shards_merge_to_the_single_process_files(tmp_path, controller):
 
 def tornado(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_ADDRESS": ""}
-    # The timeout is a deadline only: Ray on a starved machine is slow (test_sweep.SWEEP_DEADLINE_S).
     return subprocess.run([sys.executable, "-m", "tornadodrone.cli", *args], env=env, capture_output=True,
-                          text=True, timeout=1800)  # fmt: skip
+                          text=True, timeout=RAY_DEADLINE_S)  # fmt: skip
 
 
 @pytest.mark.slow

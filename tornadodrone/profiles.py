@@ -278,6 +278,7 @@ DescendLookahead = Annotated[
     float | None,
     Field(ge=0, le=60, description="measure the radius from where the pad will be this far ahead (unset: lookahead_s)"),
 ]
+FinalPush = Annotated[float, Field(gt=0, le=10, description="below final_height_m, aim this far under the pad top")]
 
 
 class GuidanceConfig(_Strict):
@@ -310,7 +311,7 @@ class GuidanceConfig(_Strict):
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
-    final_push_m: float = Field(0.05, gt=0, le=10, description="the push's target: this far under the pad top")
+    final_push_m: FinalPush = 0.05
     residual_xy_still_mps: float = Field(
         0.0, ge=0, le=100, description="at or below this estimated pad speed the residual moves the target only in z"
     )
@@ -423,7 +424,7 @@ class BaselineTuning(_Strict):
     descend_radius_speed_above_mps: RadiusSpeedFloor | None = None
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float | None = Field(None, gt=0, le=10)
-    final_push_m: float | None = Field(None, gt=0, le=10)
+    final_push_m: FinalPush | None = None
 
 
 class BaselineConfig(_Strict):
@@ -440,7 +441,7 @@ class BaselineConfig(_Strict):
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")
-    final_push_m: float = Field(0.05, gt=0, le=10, description="the push's target: this far under the pad top")
+    final_push_m: FinalPush = 0.05
     crazyflie_pid: BaselineTuning | None = Field(
         None, description="constants tuned for env.controller crazyflie-pid; they replace the ones above there"
     )
