@@ -60,6 +60,24 @@ def test_guidance_law_descends_only_over_the_pad_and_caps_its_step():
     np.testing.assert_array_equal(deep[:2], t[:2])
 
 
+def test_the_step_cap_grows_with_the_pad_speed_above_its_floor():
+    fixed = GuidanceConfig(lookahead_s=0.55, max_step_m=0.3, approach_height_m=0.35, descend_radius_m=0.07)
+    growing = fixed.model_copy(update={"max_step_speed_s": 0.8})
+    drone = np.array([[0.0, 0.0, 0.85]] * 3)  # at the approach height, over the pad (the still one: descend 0.15 m)
+    pad = np.array([[0.0, 0.0, 0.5]] * 3)
+    vel = np.array([[0.0, 0.0, 0.0], [0.6, 0.0, 0.0], [0.0, 0.6, 0.0]])  # still, then 0.6 m/s pads: aim 0.33 m ahead
+    step = np.linalg.norm(guidance_target(drone, pad, vel, growing) - drone, axis=1)
+    fixed_step = np.linalg.norm(guidance_target(drone, pad, vel, fixed) - drone, axis=1)
+    np.testing.assert_allclose(fixed_step, [0.15, 0.3, 0.3])  # a fixed cap: 0.3 m, short of the 0.33 m aim
+    np.testing.assert_allclose(step, [0.15, 0.33, 0.33])  # 0.3 + 0.8 x 0.6 = 0.78 m: the aim itself
+    floor = growing.model_copy(update={"max_step_speed_above_mps": 0.55})  # only 0.05 m/s counts: 0.34 m
+    np.testing.assert_allclose(np.linalg.norm(guidance_target(drone, pad, vel, floor) - drone, axis=1),
+                               [0.15, 0.33, 0.33])  # fmt: skip
+    far = drone + np.array([[-1.0, 0.0, 0.0]])  # 1 m behind: the cap binds, 0.3 + 0.8 x 0.05 = 0.34 m
+    np.testing.assert_allclose(np.linalg.norm(guidance_target(far, pad, vel, floor) - far, axis=1)[1:], 0.34)
+    np.testing.assert_allclose(np.linalg.norm(guidance_target(far, pad, vel, growing) - far, axis=1)[1:], 0.78)
+
+
 def test_descend_radius_grows_with_the_pad_speed():
     fixed = GuidanceConfig(lookahead_s=0.0, descend_radius_m=0.25)
     growing = fixed.model_copy(update={"descend_radius_speed_s": 0.45})

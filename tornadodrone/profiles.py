@@ -269,16 +269,19 @@ Controller = Literal["dsl", "crazyflie-pid"]
 ActionMode = Literal["offset", "residual"]
 
 
-# The guidance law's growing descend radius, shared by the agent's guidance and the baseline.
+# The guidance law's speed terms (descend radius, step cap), shared by the agent's guidance and the baseline.
 RadiusPerSpeed = Annotated[
     float, Field(ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)")
 ]
-RadiusSpeedFloor = Annotated[float, Field(ge=0, le=100, description="... counting only the speed above this [m/s]")]
+SpeedFloor = Annotated[float, Field(ge=0, le=100, description="... counting only the speed above this [m/s]")]
 DescendLookahead = Annotated[
     float | None,
     Field(ge=0, le=60, description="measure the radius from where the pad will be this far ahead (unset: lookahead_s)"),
 ]
 FinalPush = Annotated[float, Field(gt=0, le=10, description="below final_height_m, aim this far under the pad top")]
+StepPerSpeed = Annotated[
+    float, Field(ge=0, le=60, description="the step cap grows by this times the pad's horizontal speed (0: fixed cap)")
+]
 
 
 class GuidanceConfig(_Strict):
@@ -289,7 +292,10 @@ class GuidanceConfig(_Strict):
     ``descend_radius_speed_above_mps``) of where it will be ``descend_lookahead_s`` ahead (unset:
     the aim point); push down below ``final_height_m``, to ``final_push_m`` under the pad top (the
     deeper the push, the shorter the ground-effect float before touchdown); step at most
-    ``max_step_m``. The defaults
+    ``max_step_m`` plus ``max_step_speed_s`` times the pad's speed above
+    ``max_step_speed_above_mps`` (the firmware's position loop
+    trails its target by about v / 2 s, so a fixed cap of 0.3 m cannot lead a pad faster than
+    about 0.5 m/s; a short step lands a still pad gently). The defaults
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
     holds the round-6 one).
 
@@ -304,10 +310,12 @@ class GuidanceConfig(_Strict):
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
     max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone")
+    max_step_speed_s: StepPerSpeed = 0.0
+    max_step_speed_above_mps: SpeedFloor = 0.0
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
     descend_radius_speed_s: RadiusPerSpeed = 0.0
-    descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
+    descend_radius_speed_above_mps: SpeedFloor = 0.0
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
@@ -419,9 +427,12 @@ class BaselineTuning(_Strict):
     """Baseline constants tuned for one onboard controller (``scripts/tune_baseline.py``); unset: the section's."""
 
     lookahead_s: float | None = Field(None, ge=0, le=60)
+    max_step_m: float | None = Field(None, gt=0, le=10)
+    max_step_speed_s: StepPerSpeed | None = None
+    max_step_speed_above_mps: SpeedFloor | None = None
     descend_radius_m: float | None = Field(None, gt=0, le=10)
     descend_radius_speed_s: RadiusPerSpeed | None = None
-    descend_radius_speed_above_mps: RadiusSpeedFloor | None = None
+    descend_radius_speed_above_mps: SpeedFloor | None = None
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float | None = Field(None, gt=0, le=10)
     final_push_m: FinalPush | None = None
@@ -434,10 +445,12 @@ class BaselineConfig(_Strict):
     meas_noise_m: float = Field(0.002, gt=0, le=10, description="KF measurement sigma of mocap positions")
     lookahead_s: float = Field(0.4, ge=0, le=60, description="aim where the filter predicts the pad will be")
     max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone (keeps tilt sane)")
+    max_step_speed_s: StepPerSpeed = 0.0
+    max_step_speed_above_mps: SpeedFloor = 0.0
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.2, gt=0, le=10, description="descend only within this horizontal error")
     descend_radius_speed_s: RadiusPerSpeed = 0.0
-    descend_radius_speed_above_mps: RadiusSpeedFloor = 0.0
+    descend_radius_speed_above_mps: SpeedFloor = 0.0
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")

@@ -7,8 +7,9 @@ steered by the guidance law :func:`tornadodrone.env.action.guidance_target` on t
 pad: over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m``; once
 the horizontal error is under ``descend_radius_m`` it descends, and below ``final_height_m`` it
 pushes down onto the pad (aiming ``final_push_m`` under its top). Targets are kept within
-``max_step_m`` of the drone so the PID never tilts past its sane range. (A ``residual`` agent
-adds its action to the same law.) The model is linear, so the "EKF" is the plain Kalman filter.
+``max_step_m`` of the drone (plus ``max_step_speed_s`` per m/s of pad speed, so a fast pad can be
+led) so the PID never tilts past its sane range. (A ``residual`` agent adds its action to the
+same law.) The model is linear, so the "EKF" is the plain Kalman filter.
 """
 
 from __future__ import annotations

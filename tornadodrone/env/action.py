@@ -32,6 +32,8 @@ class GuidanceConstants(Protocol):
 
     lookahead_s: float
     max_step_m: float
+    max_step_speed_s: float
+    max_step_speed_above_mps: float
     approach_height_m: float
     descend_radius_m: float
     descend_radius_speed_s: float
@@ -50,7 +52,8 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     within ``descend_radius_m + descend_radius_speed_s * max(0, |pad xy velocity| -
     descend_radius_speed_above_mps)`` horizontally of the pad ``descend_lookahead_s`` ahead
     (unset: of the aim point), ``descend_step_m`` below the drone, and below ``final_height_m``
-    ``final_push_m`` under the pad top. The step from the drone is capped at ``max_step_m``. (A drone chasing
+    ``final_push_m`` under the pad top. The step from the drone is capped at ``max_step_m +
+    max_step_speed_s * max(0, |pad xy velocity| - max_step_speed_above_mps)``. (A drone chasing
     the aim point trails it by about its PID's lag, v / 2 s on the firmware's: the speed term, or
     a descend lookahead shorter than ``lookahead_s``, lets a fast pad be landed on.)
 
@@ -70,13 +73,15 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     height = drone_pos_m[:, 2] - pad_pos_m[:, 2]
     pad_z = pad_pos_m[:, 2]
     descend_z = np.where(height < g.final_height_m, pad_z - g.final_push_m, drone_pos_m[:, 2] - g.descend_step_m)
-    fast_mps = np.maximum(0.0, np.linalg.norm(pad_vel_mps[:, :2], axis=1) - g.descend_radius_speed_above_mps)
+    pad_speed_mps = np.linalg.norm(pad_vel_mps[:, :2], axis=1)
+    fast_mps = np.maximum(0.0, pad_speed_mps - g.descend_radius_speed_above_mps)
     radius = g.descend_radius_m + g.descend_radius_speed_s * fast_mps
     z = np.where(dist_xy < radius, descend_z, pad_z + g.approach_height_m)
     target = np.column_stack([pad[:, :2], z])
     step = target - drone_pos_m
     norm = np.linalg.norm(step, axis=1, keepdims=True)
-    return drone_pos_m + step * np.minimum(1.0, g.max_step_m / np.maximum(norm, 1e-9))
+    cap = (g.max_step_m + g.max_step_speed_s * np.maximum(0.0, pad_speed_mps - g.max_step_speed_above_mps))[:, None]
+    return drone_pos_m + step * np.minimum(1.0, cap / np.maximum(norm, 1e-9))
 
 
 def action_target(
