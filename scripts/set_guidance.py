@@ -3,7 +3,9 @@
 Writes ``OUT``: the network of ``ACTOR`` unchanged, its ``guidance`` metadata (the law its
 residual actions are added to, which eval, flight and the emulator read) with the given
 ``GuidanceConfig`` fields set, and a ``guidance_changes`` entry in its card saying what changed,
-from what, and that the network was trained with the old value. The ``profile`` metadata (the
+from what (``was``), to what (``now``), and what the network was trained with (``trained_with``, from
+the training profile; entries written before round 11 have only ``trained_with``, meaning the value
+before the change). The ``profile`` metadata (the
 profile that trained it) is left as it was. For example the fast-pad descend radius
 (``descend_radius_speed_s=4 descend_radius_speed_above_mps=0.5``), which acts only on pads faster
 than any in the bundled agent's training (its measured trade is in the README, "The agent").
@@ -16,6 +18,7 @@ import json
 import sys
 from pathlib import Path
 
+import yaml
 from pydantic import ValidationError
 
 from tornadodrone.errors import BadInputError
@@ -36,6 +39,12 @@ def guidance_diff(old: GuidanceConfig, new: GuidanceConfig) -> dict[str, float |
     return {k: v for k, v in new.model_dump().items() if v != getattr(old, k)}
 
 
+def trained_guidance(agent: Agent) -> GuidanceConfig:
+    """The guidance law of the profile that trained ``agent`` (its file's ``profile`` metadata)."""
+    profile = yaml.safe_load(agent.actor.meta["profile"]) or {}
+    return GuidanceConfig(**(profile.get("env") or {}).get("guidance", {}))
+
+
 def set_guidance(src: Path, dst: Path, changes: dict[str, float | None]) -> GuidanceConfig:
     """Copy actor ``src`` to ``dst`` with its guidance fields ``changes`` set; returns the new guidance."""
     agent = load_residual(src)
@@ -48,7 +57,9 @@ def set_guidance(src: Path, dst: Path, changes: dict[str, float | None]) -> Guid
     actor = agent.actor
     card = actor.card
     log = card.get("guidance_changes", [])
-    change = {k: {"trained_with": getattr(old, k), "now": v} for k, v in guidance_diff(old, new).items()}
+    trained = trained_guidance(agent)
+    change = {k: {"was": getattr(old, k), "now": v, "trained_with": getattr(trained, k)}
+              for k, v in guidance_diff(old, new).items()}  # fmt: skip
     if change:  # the same law again is a copy, with nothing to record
         log.append(change)
     actor.meta = {**actor.meta, "guidance": json.dumps(new.model_dump(mode="json")), "card": json.dumps(card | {

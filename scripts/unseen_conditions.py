@@ -32,6 +32,7 @@ def variant(scen, name, **env):
 
 cases = [
     variant("lmpl", "LMPL-fast-0.6", pad__max_axis_speed_mps=0.6, pad__speed_mps=[0.3, 0.6]),
+    variant("lmpl", "LMPL-fast-0.8", pad__max_axis_speed_mps=0.8, pad__speed_mps=[0.4, 0.8]),
     variant("ctl", "CTL-tilt-15", pad__tilt_max_deg=15.0),
     variant("spl-wd-8500", "SPL-WD-8500-az90", wind__impeller__azimuth_deg=90.0),
     variant("lmpl-wd-8500", "LMPL-WD-8500-off0.5", wind__impeller__offset_m=0.5),

@@ -192,11 +192,14 @@ def test_the_baseline_flies_the_same_guidance_law():
     np.testing.assert_array_equal(got, guidance_target(m.drone_pos, est[:, :3], est[:, 3:], prof.baseline))
 
 
-def test_the_baseline_pushes_deeper_on_crazyflie_pid_only():
-    prof = load_profile(resolve_scenarios("lmpl")[0])
-    assert prof.env.controller == "crazyflie-pid"
-    assert prof.baseline.final_push_m == 0.2  # round 10's tuning (the scenarios' baseline.crazyflie_pid)
-    assert with_controller(prof, "dsl").baseline.final_push_m == 0.05  # dsl keeps the section's own
+def test_the_baseline_pushes_deeper_and_leads_fast_pads_on_crazyflie_pid_only():
+    for scenario in [*resolve_scenarios("all"), *resolve_scenarios("chase"), *resolve_scenarios("chase-wd-8500")]:
+        prof = load_profile(scenario)
+        assert prof.env.controller == "crazyflie-pid"
+        # round 10's push and round 11's growing step cap (the scenarios' baseline.crazyflie_pid)
+        assert (prof.baseline.final_push_m, prof.baseline.max_step_m, prof.baseline.max_step_speed_s) == (0.2, 0.3, 0.8)
+        dsl = with_controller(prof, "dsl").baseline  # dsl keeps the section's own
+        assert (dsl.final_push_m, dsl.max_step_m, dsl.max_step_speed_s) == (0.05, 0.3, 0.0)
 
 
 def test_a_zero_residual_agent_lands_like_the_guidance_law_and_records_its_mode(tmp_path):

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 from conftest import V1_POLICY
 
 from tornadodrone.policy import BUNDLED_POLICY, Agent
@@ -28,7 +29,9 @@ def test_new_guidance_same_network_and_the_card_records_the_change(tmp_path):
     obs = np.random.default_rng(0).uniform(-1, 1, (16, 15)).astype(np.float32)
     np.testing.assert_array_equal(after.act(obs), before.act(obs))
     change = after.actor.card["guidance_changes"][-1]
-    assert change["descend_radius_m"] == {"trained_with": before.guidance.descend_radius_m, "now": 0.3}
+    trained = yaml.safe_load(before.actor.meta["profile"])["env"]["guidance"]["descend_radius_m"]
+    assert change["descend_radius_m"] == {"was": before.guidance.descend_radius_m, "now": 0.3, "trained_with": trained}
+    assert trained != before.guidance.descend_radius_m  # the bundled law was tuned after training: both recorded
     assert after.actor.meta["profile"] == before.actor.meta["profile"]  # the profile that trained it
 
 

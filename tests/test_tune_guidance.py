@@ -77,9 +77,11 @@ def test_writes_the_chosen_law_with_the_same_network_and_says_what_changed(tmp_p
     if chosen == "as trained":
         assert after.guidance == before.guidance
         assert after.actor.card.get("guidance_changes") == before.actor.card.get("guidance_changes")
-    else:
-        assert (after.guidance.lookahead_s, after.guidance.descend_radius_m) == (0.3, 0.3)
-        assert after.actor.card["guidance_changes"][-1]["lookahead_s"]["now"] == 0.3
+    else:  # the line names the fields that changed; the file flies them and its card records them
+        fields = {k: float(v) for k, v in (kv.split("=") for kv in chosen.split())}
+        assert fields.get("lookahead_s", 0.3) == 0.3 and fields.get("descend_radius_m", 0.3) == 0.3  # the grid's
+        assert {k: getattr(after.guidance, k) for k in fields} == fields
+        assert {k: v["now"] for k, v in after.actor.card["guidance_changes"][-1].items()} == fields
 
 
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path):

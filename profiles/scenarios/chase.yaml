@@ -39,3 +39,4 @@ baseline:                  # the section's own constants (the defaults) fly with
     descend_lookahead_s: 0.05      # from the aim point): 0.9958 at 2.24 cm
     descend_step_m: 0.15
     final_push_m: 0.2     # round 10: 5, 10, 20, 30 cm, the rest as above, 200 episodes per family, seed 7
+    max_step_speed_s: 0.8 # round 11: the step cap 0.3 m + 0.8 s x pad speed (0.25/0.3 m x 0-1.5 s, the rest as above, seed 7)
