@@ -39,8 +39,10 @@ def guidance_diff(old: GuidanceConfig, new: GuidanceConfig) -> dict[str, float |
     return {k: v for k, v in new.model_dump().items() if v != getattr(old, k)}
 
 
-def trained_guidance(agent: Agent) -> GuidanceConfig:
-    """The guidance law of the profile that trained ``agent`` (its file's ``profile`` metadata)."""
+def trained_guidance(agent: Agent) -> GuidanceConfig | None:
+    """The guidance law of the profile that trained ``agent`` (its file's ``profile`` metadata; None without one)."""
+    if "profile" not in agent.actor.meta:
+        return None
     profile = yaml.safe_load(agent.actor.meta["profile"]) or {}
     return GuidanceConfig(**(profile.get("env") or {}).get("guidance", {}))
 
@@ -58,7 +60,7 @@ def set_guidance(src: Path, dst: Path, changes: dict[str, float | None]) -> Guid
     card = actor.card
     log = card.get("guidance_changes", [])
     trained = trained_guidance(agent)
-    change = {k: {"was": getattr(old, k), "now": v, "trained_with": getattr(trained, k)}
+    change = {k: {"was": getattr(old, k), "now": v, "trained_with": getattr(trained, k, None)}
               for k, v in guidance_diff(old, new).items()}  # fmt: skip
     if change:  # the same law again is a copy, with nothing to record
         log.append(change)
