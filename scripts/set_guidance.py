@@ -18,12 +18,11 @@ import json
 import sys
 from pathlib import Path
 
-import yaml
 from pydantic import ValidationError
 
 from tornadodrone.errors import BadInputError
 from tornadodrone.policy import Agent
-from tornadodrone.profiles import GuidanceConfig
+from tornadodrone.profiles import GuidanceConfig, parse_profile_text
 
 
 def load_residual(path: Path) -> Agent:
@@ -39,12 +38,9 @@ def guidance_diff(old: GuidanceConfig, new: GuidanceConfig) -> dict[str, float |
     return {k: v for k, v in new.model_dump().items() if v != getattr(old, k)}
 
 
-def trained_guidance(agent: Agent) -> GuidanceConfig | None:
-    """The guidance law of the profile that trained ``agent`` (its file's ``profile`` metadata; None without one)."""
-    if "profile" not in agent.actor.meta:
-        return None
-    profile = yaml.safe_load(agent.actor.meta["profile"]) or {}
-    return GuidanceConfig(**(profile.get("env") or {}).get("guidance", {}))
+def trained_guidance(agent: Agent) -> GuidanceConfig:
+    """The guidance law of the profile that trained ``agent`` (its file's ``profile``, which every agent has)."""
+    return parse_profile_text(agent.actor.meta["profile"], "embedded profile").env.guidance
 
 
 def set_guidance(src: Path, dst: Path, changes: dict[str, float | None]) -> GuidanceConfig:
@@ -60,7 +56,7 @@ def set_guidance(src: Path, dst: Path, changes: dict[str, float | None]) -> Guid
     card = actor.card
     log = card.get("guidance_changes", [])
     trained = trained_guidance(agent)
-    change = {k: {"was": getattr(old, k), "now": v, "trained_with": getattr(trained, k, None)}
+    change = {k: {"was": getattr(old, k), "now": v, "trained_with": getattr(trained, k)}
               for k, v in guidance_diff(old, new).items()}  # fmt: skip
     if change:  # the same law again is a copy, with nothing to record
         log.append(change)

@@ -279,6 +279,7 @@ DescendLookahead = Annotated[
     Field(ge=0, le=60, description="measure the radius from where the pad will be this far ahead (unset: lookahead_s)"),
 ]
 FinalPush = Annotated[float, Field(gt=0, le=10, description="below final_height_m, aim this far under the pad top")]
+StepCap = Annotated[float, Field(gt=0, le=10, description="target at most this far from the drone")]
 StepPerSpeed = Annotated[
     float, Field(ge=0, le=60, description="the step cap grows by this times the pad's horizontal speed (0: fixed cap)")
 ]
@@ -309,7 +310,7 @@ class GuidanceConfig(_Strict):
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
-    max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone")
+    max_step_m: StepCap = 0.3
     max_step_speed_s: StepPerSpeed = 0.0
     max_step_speed_above_mps: SpeedFloor = 0.0
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
@@ -427,7 +428,7 @@ class BaselineTuning(_Strict):
     """Baseline constants tuned for one onboard controller (``scripts/tune_baseline.py``); unset: the section's."""
 
     lookahead_s: float | None = Field(None, ge=0, le=60)
-    max_step_m: float | None = Field(None, gt=0, le=10)
+    max_step_m: StepCap | None = None
     max_step_speed_s: StepPerSpeed | None = None
     max_step_speed_above_mps: SpeedFloor | None = None
     descend_radius_m: float | None = Field(None, gt=0, le=10)
@@ -444,7 +445,7 @@ class BaselineConfig(_Strict):
     accel_noise_mps2: float = Field(1.0, gt=0, le=1000, description="KF process noise: white acceleration sigma")
     meas_noise_m: float = Field(0.002, gt=0, le=10, description="KF measurement sigma of mocap positions")
     lookahead_s: float = Field(0.4, ge=0, le=60, description="aim where the filter predicts the pad will be")
-    max_step_m: float = Field(0.3, gt=0, le=10, description="target at most this far from the drone (keeps tilt sane)")
+    max_step_m: StepCap = Field(0.3, description="target at most this far from the drone (keeps tilt sane)")
     max_step_speed_s: StepPerSpeed = 0.0
     max_step_speed_above_mps: SpeedFloor = 0.0
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")

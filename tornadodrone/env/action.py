@@ -74,14 +74,18 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     pad_z = pad_pos_m[:, 2]
     descend_z = np.where(height < g.final_height_m, pad_z - g.final_push_m, drone_pos_m[:, 2] - g.descend_step_m)
     pad_speed_mps = np.linalg.norm(pad_vel_mps[:, :2], axis=1)
-    fast_mps = np.maximum(0.0, pad_speed_mps - g.descend_radius_speed_above_mps)
-    radius = g.descend_radius_m + g.descend_radius_speed_s * fast_mps
+    radius = _grown(g.descend_radius_m, g.descend_radius_speed_s, pad_speed_mps, g.descend_radius_speed_above_mps)
     z = np.where(dist_xy < radius, descend_z, pad_z + g.approach_height_m)
     target = np.column_stack([pad[:, :2], z])
     step = target - drone_pos_m
     norm = np.linalg.norm(step, axis=1, keepdims=True)
-    cap = (g.max_step_m + g.max_step_speed_s * np.maximum(0.0, pad_speed_mps - g.max_step_speed_above_mps))[:, None]
+    cap = _grown(g.max_step_m, g.max_step_speed_s, pad_speed_mps, g.max_step_speed_above_mps)[:, None]
     return drone_pos_m + step * np.minimum(1.0, cap / np.maximum(norm, 1e-9))
+
+
+def _grown(base_m: float, per_speed_s: float, speed_mps: np.ndarray, floor_mps: float) -> np.ndarray:
+    """(n,) [m]: ``base_m`` grown by ``per_speed_s`` times the part of ``speed_mps`` (n,) above ``floor_mps``."""
+    return base_m + per_speed_s * np.maximum(0.0, speed_mps - floor_mps)
 
 
 def action_target(
