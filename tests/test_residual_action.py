@@ -180,6 +180,26 @@ def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_pat
     assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_gain == 0.5
 
 
+def test_the_height_residual_softens_over_a_still_pad_only_and_the_file_carries_it(tmp_path):
+    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=0.3)
+    drone = np.zeros((3, 3))
+    drone[:, 2] = 0.3
+    raw = np.zeros((3, 15))
+    raw[:, 9:12] = -drone
+    raw[:, 12] = [0.0, 0.1, 0.4]  # still, half-way up the gate, moving
+    base = guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15].copy(), g)
+    residual = action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
+    np.testing.assert_allclose(residual[:, 2], [-0.03, -0.065, -0.1], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 0], [0.0, -0.05, -0.1], atol=1e-12)  # x and y as without it
+    with pytest.raises(ValueError, match="still-pad gate"):
+        GuidanceConfig(residual_z_still_gain=0.5)  # no gate: no still pad to soften it on
+    with pytest.raises(ValueError, match="residual_z_still_gain"):
+        GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=-0.1)
+    prof = residual_profile(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=0.3)
+    zero_actor(prof).save(tmp_path / "a.safetensors")
+    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_z_still_gain == 0.3
+
+
 def test_the_baseline_flies_the_same_guidance_law():
     prof = load_profile(resolve_scenarios("cmpl")[0])
     world = World(prof.env, n=3)

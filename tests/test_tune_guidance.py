@@ -48,24 +48,34 @@ def test_the_grid_keeps_the_trained_law_first_and_refuses_a_bad_entry():
             parse_grid([entry])
 
 
-def test_the_staged_search_holds_the_scale_then_flies_it_on_the_first_choice():
+def test_the_staged_search_holds_the_scales_then_flies_them_on_the_first_choice():
     first, later = split_grid(DEFAULT_GRID, LATER_FIELDS)
-    assert first["residual_xy_gain"] == (1.0,) and later == {"residual_xy_gain": (1.0, 0.7, 0.5)}
+    assert first["residual_xy_gain"] == (1.0,) and first["residual_z_still_gain"] == (1.0,)
+    assert later == {"residual_xy_gain": (1.0, 0.5, 0.25), "residual_z_still_gain": (1.0, 0.5, 0.3)}
     trained = GuidanceConfig(lookahead_s=0.45, descend_radius_m=0.25, descend_step_m=0.15)
     stage1 = candidates(trained, first)
-    assert len(stage1) == 19 and {g.residual_xy_gain for g in stage1} == {1.0}
+    assert len(stage1) == 73 and {(g.residual_xy_gain, g.residual_z_still_gain) for g in stage1} == {(1.0, 1.0)}
     stage2 = candidates(stage1[7], later)
-    assert [g.residual_xy_gain for g in stage2] == [1.0, 0.7, 0.5]
-    assert all(g.model_copy(update={"residual_xy_gain": 1.0}) == stage1[7] for g in stage2)
-    assert len(candidates(trained, DEFAULT_GRID)) == 55  # --full-grid
+    assert len(stage2) == 9 and stage2[0] == stage1[7]  # the choice itself, then the 8 other scale pairs
+    assert {(g.residual_xy_gain, g.residual_z_still_gain) for g in stage2} == {
+        (xy, z) for xy in (1.0, 0.5, 0.25) for z in (1.0, 0.5, 0.3)}
+    unscaled = {"residual_xy_gain": 1.0, "residual_z_still_gain": 1.0}
+    assert all(g.model_copy(update=unscaled) == stage1[7] for g in stage2)
+    assert len(candidates(trained, DEFAULT_GRID)) == 649  # --full-grid
     assert split_grid(DEFAULT_GRID, ()) == (DEFAULT_GRID, {})
+    # a field the grid leaves out keeps the actor's own value
+    grown = trained.model_copy(update={"descend_radius_speed_s": 1.0, "descend_radius_speed_above_mps": 0.5})
+    assert {g.descend_radius_speed_s for g in candidates(grown, first)} == {1.0}
 
 
 @pytest.mark.slow
 def test_writes_the_chosen_law_with_the_same_network_and_says_what_changed(tmp_path):
     out = tmp_path / "tuned.safetensors"
+    g = Agent.load(BUNDLED_POLICY).guidance  # the other fields at the file's values: two settings to fly
+    kept = [f"{k}={getattr(g, k)}" for k in ("residual_xy_gain", "descend_lookahead_s", "max_step_speed_s",
+                                             "final_push_m", "residual_z_still_gain")]  # fmt: skip
     res = run(str(BUNDLED_POLICY), str(out), "--episodes", "2", "--grid", "lookahead_s=0.3",
-              "--grid", "descend_radius_m=0.3", "--grid", "residual_xy_gain=1")  # fmt: skip
+              "--grid", "descend_radius_m=0.3", *(a for k in kept for a in ("--grid", k)))  # fmt: skip
     assert res.returncode == 0, res.stderr
     lines = res.stdout.strip().splitlines()
     assert lines[0].startswith("as trained: success") and lines[1].startswith("lookahead_s=0.3 descend_radius_m=0.3")

@@ -300,13 +300,15 @@ class GuidanceConfig(_Strict):
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
     holds the round-6 one).
 
-    The last three fields shape the residual, not the law: its x and y parts are scaled by 0 at or
+    The last four fields shape the residual, not the law: its x and y parts are scaled by 0 at or
     below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to
     ``residual_xy_gain`` at ``residual_xy_full_mps`` (measured, round 5: the bundled network's
     horizontal residual costs 1 cm on a still pad and is what lands the moving ones; round 7: at
     half its trained scale it lands the bundled network's chases at 1.79 cm instead of 2.57, 200
-    episodes, seed 7). The defaults (0, 0, 1) keep the full scale at every speed, as files before
-    them had.
+    episodes, seed 7). Its z part is scaled by ``residual_z_still_gain`` at or below the same still
+    speed, rising linearly to 1 at the full speed (round 12: the bundled network's height residual
+    hurries a still pad down). The defaults (0, 0, 1, 1) keep the full scale at every speed, as
+    files before them had.
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
@@ -330,12 +332,18 @@ class GuidanceConfig(_Strict):
     residual_xy_gain: float = Field(
         1.0, ge=0, le=1, description="the x and y residual's scale, as a fraction of action_scale_m"
     )
+    residual_z_still_gain: float = Field(
+        1.0, ge=0, le=1, description="the z residual's scale at or below residual_xy_still_mps (1 from the full speed)"
+    )
 
     @model_validator(mode="after")
     def _gate_rises(self) -> GuidanceConfig:
         if self.residual_xy_full_mps < self.residual_xy_still_mps:
             raise ValueError(f"residual_xy_full_mps ({self.residual_xy_full_mps}) must be at least "
                              f"residual_xy_still_mps ({self.residual_xy_still_mps})")  # fmt: skip
+        if self.residual_z_still_gain != 1 and self.residual_xy_full_mps <= 0:
+            raise ValueError("residual_z_still_gain needs the still-pad gate: set residual_xy_still_mps and "
+                             "residual_xy_full_mps")  # fmt: skip
         return self
 
 

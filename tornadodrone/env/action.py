@@ -7,9 +7,10 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
 * ``residual``: ``target = guidance + f * action_scale_m * clip(action, -1, 1)``, where
   ``guidance`` is the baseline's guidance law (:func:`guidance_target`) applied to what the
   observation already holds: the measured pad position and the pad-velocity estimate, and
-  ``f`` (per axis: :func:`residual_xy_fraction` in x and y, 1 in z; 1 unless the guidance
-  constants say otherwise) keeps the horizontal residual off over a still pad and sets its
-  scale. Action 0 flies the guidance law; the agent learns the correction.
+  ``f`` (per axis: :func:`residual_xy_fraction` in x and y, :func:`residual_z_fraction` in z;
+  1 unless the guidance constants say otherwise) keeps the horizontal residual off over a still
+  pad, sets its scale, and can soften the height residual there. Action 0 flies the guidance
+  law; the agent learns the correction.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
 actions through :func:`action_target`.
@@ -121,8 +122,10 @@ def action_target(
     pad_pos = pos2 + raw2[:, _PAD_REL_POS]
     pad_vel = raw2[:, _PAD_REL_VEL] + raw2[:, _VEL]
     base = guidance_target(pos2, pad_pos, pad_vel, guidance)
-    fraction = np.ones_like(base)
-    fraction[:, :2] = residual_xy_fraction(np.linalg.norm(pad_vel[:, :2], axis=1), guidance)[:, None]
+    pad_speed_mps = np.linalg.norm(pad_vel[:, :2], axis=1)
+    fraction = np.empty_like(base)
+    fraction[:, :2] = residual_xy_fraction(pad_speed_mps, guidance)[:, None]
+    fraction[:, 2] = residual_z_fraction(pad_speed_mps, guidance)
     return (base + fraction * np.atleast_2d(offset)).reshape(np.shape(pos_m))
 
 
@@ -133,14 +136,27 @@ def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) ->
     (which ``GuidanceConfig`` keeps at or above it), linear between; both speeds 0, the default:
     ``residual_xy_gain`` everywhere.
     """
+    return guidance.residual_xy_gain * _moving(pad_speed_mps, guidance)
+
+
+def residual_z_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
+    """Fraction (n,) of ``action_scale_m`` the z residual has at ``pad_speed_mps`` (n,) [m/s].
+
+    ``residual_z_still_gain`` at or below ``residual_xy_still_mps``, 1 from ``residual_xy_full_mps``
+    on, linear between (the horizontal residual's gate); 1 everywhere by default.
+    """
+    still_gain = guidance.residual_z_still_gain
+    return still_gain + (1.0 - still_gain) * _moving(pad_speed_mps, guidance)
+
+
+def _moving(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
+    """(n,) in [0, 1]: how far ``pad_speed_mps`` is through the residual's still-to-full gate (1 if unset)."""
     still, full = guidance.residual_xy_still_mps, guidance.residual_xy_full_mps
     if full <= 0:
-        gate = np.ones_like(pad_speed_mps, dtype=float)
-    elif full == still:
-        gate = (pad_speed_mps > still).astype(float)
-    else:
-        gate = np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
-    return guidance.residual_xy_gain * gate
+        return np.ones_like(pad_speed_mps, dtype=float)
+    if full == still:
+        return (pad_speed_mps > still).astype(float)
+    return np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
 
 
 def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig) -> np.ndarray:
