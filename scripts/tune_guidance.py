@@ -8,9 +8,9 @@ for ``--episodes`` episodes of ``--seed``. The rule is ``select_actor.py``'s: th
 success, successes at most ``--tie-episodes`` episodes short of the best counting as tied, then
 the smallest mean touchdown offset. ``OUT`` is written as ``set_guidance.py`` writes (the card's
 ``guidance_changes`` says what changed from what); the choice is printed with every candidate's
-line. The search is staged: ``LATER_FIELDS`` (the residual's scales) are held at their first
-value while the rest of the grid is flown, then every combination of them is flown on that
-choice; the rule picks among everything flown (81 settings of the default grid, 73 + 8;
+line. The search is staged: ``LATER_FIELDS`` (the residual's scales) are held at the actor's own
+values while the rest of the grid is flown, then every combination of their grid values is flown
+on that choice; the rule picks among everything flown (81 settings of the default grid, 73 + 8;
 ``--full-grid`` flies all 649). A field the grid does not name keeps the actor's own value.
 Measured reason for tuning at all (round 6): one guidance does not fit every seed of
 ``tornado.yaml``. Round 5's (lookahead 0.5 s, radius 0.1 m + 0.3 s x pad speed) lands seed 2's
@@ -93,11 +93,12 @@ def candidates(base: GuidanceConfig, grid: dict[str, tuple[float | None, ...]]) 
     return out
 
 
-def split_grid(grid: dict[str, tuple[float | None, ...]], later: tuple[str, ...]
+def split_grid(grid: dict[str, tuple[float | None, ...]], later: tuple[str, ...], base: GuidanceConfig
                ) -> tuple[dict[str, tuple[float | None, ...]], dict[str, tuple[float | None, ...]]]:  # fmt: skip
-    """The staged search's two grids: the first holds each ``later`` field at its first value; the
-    second is the ``later`` fields' own values, flown on the first stage's choice."""
-    first = {k: (v[:1] if k in later else v) for k, v in grid.items()}
+    """The staged search's two grids: the first holds each ``later`` field at ``base``'s (the
+    actor's own) value; the second is the ``later`` fields' grid values, flown on the first stage's
+    choice."""
+    first = {k: ((getattr(base, k),) if k in later else v) for k, v in grid.items()}
     return first, {k: v for k, v in grid.items() if k in later}
 
 
@@ -125,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         agent = load_residual(args.actor)
         base = agent.guidance
         grid = parse_grid(args.grid)
-        first, later = split_grid(grid, () if args.full_grid else LATER_FIELDS)
+        first, later = split_grid(grid, () if args.full_grid else LATER_FIELDS, base)
         results: list[tuple[float, float, GuidanceConfig]] = []
 
         def fly(laws: list[GuidanceConfig]) -> None:

@@ -48,11 +48,13 @@ def test_the_grid_keeps_the_trained_law_first_and_refuses_a_bad_entry():
             parse_grid([entry])
 
 
-def test_the_staged_search_holds_the_scales_then_flies_them_on_the_first_choice():
-    first, later = split_grid(DEFAULT_GRID, LATER_FIELDS)
-    assert first["residual_xy_gain"] == (1.0,) and first["residual_z_still_gain"] == (1.0,)
-    assert later == {"residual_xy_gain": (1.0, 0.5, 0.25), "residual_z_still_gain": (1.0, 0.5, 0.3)}
+def test_the_staged_search_holds_the_actors_scales_then_flies_the_grids_on_the_first_choice():
     trained = GuidanceConfig(lookahead_s=0.45, descend_radius_m=0.25, descend_step_m=0.15)
+    first, later = split_grid(DEFAULT_GRID, LATER_FIELDS, trained)
+    assert first["residual_xy_gain"] == (1.0,) and first["residual_z_still_gain"] == (1.0,)  # the actor's own
+    assert later == {"residual_xy_gain": (1.0, 0.5, 0.25), "residual_z_still_gain": (1.0, 0.5, 0.3)}
+    quarter = GuidanceConfig(residual_xy_still_mps=0.03, residual_xy_full_mps=0.08, residual_xy_gain=0.25)
+    assert split_grid(DEFAULT_GRID, LATER_FIELDS, quarter)[0]["residual_xy_gain"] == (0.25,)
     stage1 = candidates(trained, first)
     assert len(stage1) == 73 and {(g.residual_xy_gain, g.residual_z_still_gain) for g in stage1} == {(1.0, 1.0)}
     stage2 = candidates(stage1[7], later)
@@ -62,7 +64,7 @@ def test_the_staged_search_holds_the_scales_then_flies_them_on_the_first_choice(
     unscaled = {"residual_xy_gain": 1.0, "residual_z_still_gain": 1.0}
     assert all(g.model_copy(update=unscaled) == stage1[7] for g in stage2)
     assert len(candidates(trained, DEFAULT_GRID)) == 649  # --full-grid
-    assert split_grid(DEFAULT_GRID, ()) == (DEFAULT_GRID, {})
+    assert split_grid(DEFAULT_GRID, (), trained) == (DEFAULT_GRID, {})
     # a field the grid leaves out keeps the actor's own value
     grown = trained.model_copy(update={"descend_radius_speed_s": 1.0, "descend_radius_speed_above_mps": 0.5})
     assert {g.descend_radius_speed_s for g in candidates(grown, first)} == {1.0}
