@@ -23,7 +23,8 @@
 # seed: `python scripts/tune_guidance.py RUN/final.safetensors OUT` (round 6: left as trained, seeds
 # 1-4 land 93.4-99.9 % on that seed; tuned, each meets issue 12's success bars at 500 episodes; round 7
 # adds the horizontal residual's scale to its grid; round 8 searches it last, 21 settings: seed 5 took
-# 27.0 min of training and 6.3 min of tuning).
+# 27.0 min of training and 6.3 min of tuning; round 12's grid adds the growing step cap, the push and the
+# height residual's scale over a still pad, 81 settings).
 name: tornado
 seed: 1
 env:
