@@ -157,15 +157,21 @@ def test_horizontal_residual_is_off_over_a_still_pad_and_the_file_carries_the_ga
     assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_full_mps == 0.15
 
 
-def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_path):
-    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_xy_gain=0.5)
+def _full_negative_residual(g: GuidanceConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Three drones 0.3 m over a pad at the origin moving at 0, 0.1 and 0.4 m/s (still, half-way up a
+    0.05-0.15 m/s gate, moving): their positions, raw observations, and the target move of action -1."""
     drone = np.zeros((3, 3))
     drone[:, 2] = 0.3
     raw = np.zeros((3, 15))
     raw[:, 9:12] = -drone
-    raw[:, 12] = [0.0, 0.1, 0.4]  # still, half-way up the gate, moving
+    raw[:, 12] = [0.0, 0.1, 0.4]
     base = guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15].copy(), g)
-    residual = action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
+    return drone, raw, action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
+
+
+def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_path):
+    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_xy_gain=0.5)
+    drone, raw, residual = _full_negative_residual(g)
     np.testing.assert_allclose(residual[:, 0], [0.0, -0.025, -0.05], atol=1e-12)
     np.testing.assert_allclose(residual[:, 2], -0.1, atol=1e-12)  # z keeps all of action_scale_m
     # without a gate the gain holds at every speed
@@ -182,13 +188,7 @@ def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_pat
 
 def test_the_height_residual_softens_over_a_still_pad_only_and_the_file_carries_it(tmp_path):
     g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=0.3)
-    drone = np.zeros((3, 3))
-    drone[:, 2] = 0.3
-    raw = np.zeros((3, 15))
-    raw[:, 9:12] = -drone
-    raw[:, 12] = [0.0, 0.1, 0.4]  # still, half-way up the gate, moving
-    base = guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15].copy(), g)
-    residual = action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
+    _, _, residual = _full_negative_residual(g)
     np.testing.assert_allclose(residual[:, 2], [-0.03, -0.065, -0.1], atol=1e-12)
     np.testing.assert_allclose(residual[:, 0], [0.0, -0.05, -0.1], atol=1e-12)  # x and y as without it
     with pytest.raises(ValueError, match="still-pad gate"):
