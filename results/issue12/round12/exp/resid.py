@@ -3,7 +3,7 @@ import sys
 import numpy as np
 from tornadodrone.evaluation.runner import run_scenario
 from tornadodrone.policy import Agent
-from tornadodrone.profiles import load_profile, resolve_profile, with_controller
+from common import like, scenario
 eps, seed, actor, scen = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
 REC = []
 class R(Agent):
@@ -19,8 +19,8 @@ class R(Agent):
         REC.append(np.column_stack([sp, along, cross, a[:, 2], rel[:, 2], behind, np.linalg.norm(rel[:, :2], axis=1)]))
         return self.action_target(pos_m, a, raw_obs)
 b = Agent.load(actor)
-ag = R(b.actor, b.source, b.action_scale_m, b.policy_hz, b.observation, b.observation_layout, b.action_mode, b.guidance)
-p = with_controller(load_profile(resolve_profile(scen, "scenarios")), "crazyflie-pid")
+ag = like(R, b)
+p = scenario(scen)
 r = run_scenario(ag.fit(p), lambda n, dt: ag, eps, seed)
 X = np.concatenate(REC)
 mv = X[:, 0] > 0.08

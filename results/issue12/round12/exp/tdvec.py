@@ -5,7 +5,7 @@ from tornadodrone.ekf import EkfPidBaseline
 from tornadodrone.env.world import World
 from tornadodrone.evaluation.runner import run_scenario
 from tornadodrone.policy import Agent
-from tornadodrone.profiles import load_profile, resolve_profile, with_controller
+from common import like, scenario
 eps, seed, actor, scen = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
 fa, fc, fz = (float(x) for x in (sys.argv[5:8] if len(sys.argv) > 5 else (1, 1, 1)))
 W = {}
@@ -27,13 +27,13 @@ class Z(Agent):
         a[:, :2] = fa * along + fc * (a[:, :2] - along)
         a[:, 2] *= fz
         return self.action_target(pos_m, a, raw_obs)
-p = with_controller(load_profile(resolve_profile(scen, "scenarios")), "crazyflie-pid")
+p = scenario(scen)
 if actor == "base":
     mk, pp = (lambda n, dt: EkfPidBaseline(n, dt, p.baseline)), p
 else:
     b = Agent.load(actor)
     upd = {k: float(v) for k, v in (x.split("=") for x in sys.argv[8:])}
-    ag = Z(b.actor, b.source, b.action_scale_m, b.policy_hz, b.observation, b.observation_layout, b.action_mode, b.guidance.model_copy(update=upd))
+    ag = like(Z, b, b.guidance.model_copy(update=upd))
     mk, pp = (lambda n, dt: ag), ag.fit(p)
 r = run_scenario(pp, mk, eps, seed, make_world=lambda cfg, n: RW(cfg, n=n))
 rel, vel = W["rel"], W["vel"]
