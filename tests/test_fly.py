@@ -235,7 +235,9 @@ def test_cli_bad_inputs_are_one_line_without_traceback(tmp_path):
     text = DRY_RUN.read_text()
     cases = [
         (["--out", str(tmp_path / "file" / "run")], ExitCode.BAD_INPUT, "cannot write the flight log"),
+        (["--out", str(tmp_path / "file")], ExitCode.BAD_INPUT, "exists and is not a folder"),
         ([], ExitCode.BAD_INPUT, "notaport", text.replace("19850", "notaport")),
+        ([], ExitCode.BAD_INPUT, "port in 1-65535", text.replace("19850", "0")),
         ([], ExitCode.CONNECT, "unknown host", text.replace("127.0.0.1:19850", "no-such-host.invalid:19850")),
         ([], ExitCode.BAD_INPUT, "no such scenario", text.replace("scenario: lmpl", "scenario: nope")),
     ]  # (args, exit code, in the message, profile text)
@@ -248,6 +250,8 @@ def test_cli_bad_inputs_are_one_line_without_traceback(tmp_path):
         lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], result.stderr
         assert result.exception is None or isinstance(result.exception, SystemExit)
+        if code == ExitCode.BAD_INPUT:  # refused before anything started: no flight, no run folder
+            assert "flying" not in result.stdout and not (tmp_path / f"out{k}").exists(), result.stdout
 
 
 class FlyProcess:

@@ -227,10 +227,11 @@ def test_profile_or_scenario_that_is_not_a_file(tmp_path, command, what):
     refused(tmp_path, args, () if what == "empty_id" else (Path(target).name,))
 
 
-def test_empty_profile_for_commands_that_need_a_section(tmp_path):
-    (tmp_path / "e.yaml").write_text("")
-    refused(tmp_path, ["fly", "--profile", "e.yaml", "--out", "o"], ("e.yaml", "flight"))
-    refused(tmp_path, ["sweep", "--profile", "e.yaml", "--out", "o"], ("e.yaml",))
+def test_an_empty_profile_is_refused_by_every_command(tmp_path):
+    (tmp_path / "e.yaml").write_text("# nothing but a comment\n")
+    for args in (["fly", "--profile", "e.yaml", "--out", "o"], ["sweep", "--profile", "e.yaml", "--out", "o"],
+                 ["eval", "--scenario", "e.yaml", "--episodes", "1", "--out", "o"], ["check", "e.yaml"]):
+        refused(tmp_path, args, ("e.yaml", "empty", "no settings"))
 
 
 # --- option values ------------------------------------------------------------------------------
@@ -533,7 +534,8 @@ POLICY_DAMAGE = ["folder", "empty", "truncated", "huge_metadata", "header_claims
 def test_bad_policy_file(tmp_path, command, how):
     p = _policy(tmp_path, how)
     args = ["eval", "--scenario", "spl", "--episodes", "1"] if command == "eval" else ["fly"]
-    refused(tmp_path, [*args, "--policy", p, "--out", "o"], ("p.safetensors",))
+    needles = {"folder": ("is a folder",), "missing": ("not found",)}.get(how, ())
+    refused(tmp_path, [*args, "--policy", p, "--out", "o"], ("p.safetensors", *needles))
 
 
 # --- train --resume -----------------------------------------------------------------------------

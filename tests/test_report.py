@@ -196,3 +196,16 @@ def test_runs_sharing_a_folder_name_stay_apart_and_a_run_given_twice_is_refused(
     assert "(a/agent)" in md and "(b/agent)" in md
     twice = CliRunner().invoke(app, ["report", str(a), str(a), "--out", str(tmp_path / "rep2")])
     assert twice.exit_code == 2 and "given twice" in twice.output
+
+
+def test_a_table_with_nothing_to_show_says_so_and_a_still_pad_has_no_correlation_row(tmp_path):
+    spl = load_profile(resolve_scenarios("spl")[0])
+    run_suite([spl], lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), "baseline", tmp_path / "run",
+              episodes=2, seed=2)  # fmt: skip
+    out = tmp_path / "calm"
+    res = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert (out / "table3_precision_wind.md").read_text().endswith("No scenario of these runs belongs in this table.\n")
+    table4 = (out / "table4_velocity_correlation.md").read_text()
+    assert "ekf-pid" not in table4 and "paper agent (real flight)" in table4  # our still pad: nothing to correlate
+    assert "|" in (out / "table1_success.md").read_text()

@@ -840,7 +840,11 @@ def resolve_scenarios(name: str) -> list[ProfilePath]:
 
 
 def read_yaml_file(path: str | ProfilePath, what: str = "profile") -> Any:
-    """Read a YAML file the way a profile is read (UTF-8, at most 1 MiB, no aliases, at most 32 levels)."""
+    """Read a YAML file the way a profile is read (UTF-8, at most 1 MiB, no aliases, at most 32 levels).
+
+    An empty file (or one of comments only) is refused: a profile that sets nothing is one that lost
+    its contents, not a request for every default.
+    """
     path = Path(path) if isinstance(path, str) else path
     try:
         with path.open("rb") as f:
@@ -853,7 +857,10 @@ def read_yaml_file(path: str | ProfilePath, what: str = "profile") -> Any:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ProfileError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    return parse_yaml_text(text, str(path))
+    data = parse_yaml_text(text, str(path))
+    if data is None:
+        raise ProfileError(f"{path}: empty {what} (no settings in it)")
+    return data
 
 
 def load_profile(path: str | ProfilePath) -> Profile:

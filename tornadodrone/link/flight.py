@@ -24,6 +24,7 @@ import signal
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from tornadodrone.link.pilot import FlightPilot
 from tornadodrone.link.supervisor import Action, Phase
 from tornadodrone.policy.agent import Agent
 from tornadodrone.profiles import FlightConfig, Profile
+
+if TYPE_CHECKING:
+    from tornadodrone.link.dryrun import DryRun
 
 PAD_VELOCITY_TAU_S = 0.05  # the pad-velocity low-pass of the flight (and of realism.pad_velocity_tau_s)
 
@@ -349,6 +353,22 @@ def _real_mocap(cfg: FlightConfig) -> Callable[[], MocapSource]:
     return lambda: MotionCaptureSource(m.type, m.host, m.drone_body, m.pad_body, m.connect_timeout_s)
 
 
+def check_flight(profile: Profile, agent: Agent, out_dir: Path) -> tuple[FlightPilot, DryRun | None]:
+    """Every check a flight makes before anything starts: URI, fence, the agent, a dry run's scenario,
+    then the run folder (created, nothing written in it).
+
+    Raises:
+        BadInputError: bad input (exit 2).
+        FlightError: a ``udp://`` host that does not resolve (exit 3).
+    """
+    from tornadodrone.link.dryrun import DryRun
+
+    pilot = preflight_checks(profile.flight, agent)
+    dry = DryRun(profile.flight) if profile.flight.emulator is not None else None  # resolves the scenario
+    check_writable(out_dir)
+    return pilot, dry
+
+
 def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | None = None,
                 on_event: Callable[[float, str], None] | None = None) -> FlightLog:  # fmt: skip
     """Fly ``profile.flight`` (with an ``emulator`` block: a dry run); write the run folder to ``out_dir``.
@@ -359,17 +379,14 @@ def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | No
 
     Raises:
         TornadoError: a check failed or the flight could not start; its ``exit_code`` says why
-            (BadInputError: exit 2 before anything started; FlightError: 3-7).
+            (:func:`check_flight`'s errors: before anything started, no run folder written;
+            FlightError: 3-7, the run folder written).
     """
-    from tornadodrone.link.dryrun import DryRun
-
     cfg, clock = profile.flight, clock or MonotonicClock()
-    check_writable(out_dir)
+    pilot, dry = check_flight(profile, agent, out_dir)
     log = FlightLog(on_event=on_event)
     t0 = clock.now()
     try:
-        pilot = preflight_checks(cfg, agent)
-        dry = DryRun(cfg) if cfg.emulator is not None else None  # resolves the scenario: no sockets yet
         with contextlib.ExitStack() as stack:
             make_mocap = dry.start(stack) if dry is not None else _real_mocap(cfg)
             fly(cfg, pilot, CrazyflieLink(cfg.uri, clock, cfg.controller), make_mocap, log, clock)

@@ -74,6 +74,8 @@ def check_writable(folder: Path) -> None:
         BadInputError: the folder cannot be created or written (exit 2), naming it.
     """
     probe = folder / ".write-test"
+    if folder.exists() and not folder.is_dir():
+        raise BadInputError(f"--out {folder}: exists and is not a folder")
     try:
         if folder.is_dir() and any(is_run_entry(e) for e in folder.iterdir()):  # never overwrite another run
             raise BadInputError(f"--out {folder}: already holds a run folder (choose another --out)")

@@ -72,6 +72,8 @@ class MlpActor:
         and the actor's output on probe observations in [-1, 1]^obs_dim is finite.
         """
         path = Path(path)
+        if path.is_dir():
+            raise PolicyError(f"{path}: is a folder, not a policy file")
         if not path.is_file():
             raise PolicyError(f"{path}: policy file not found")
         try:

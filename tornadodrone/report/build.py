@@ -89,6 +89,8 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
             if "md" in formats:
                 (out_dir / f"{stem}.md").write_text(f"## {title}\n\n{text}")
             md += [f"## {title}", "", text]
+            if stem == "table4_velocity_correlation":
+                md += ["A simulated still pad (SPL and its wind variants) does not move, so its runs have no row.", ""]
             if stem == "table5_wind_recognition":
                 md += [paper.WIND_RECOGNITION_TEXT, ""]
     if evals and "csv" in formats:

@@ -92,13 +92,18 @@ def _five(v: np.ndarray) -> tuple[float, ...]:
 
 
 def correlation_table(runs: list[EvalRun]) -> pd.DataFrame:
-    """Table IV: per-episode drone-vs-pad velocity Pearson: mean/median/std/min/max per run."""
+    """Table IV: per-episode drone-vs-pad velocity Pearson: mean/median/std/min/max per run.
+
+    A run whose episodes have no correlation (a still pad has no velocity to follow) has no row.
+    """
     rows = []
     for name in _scenarios(runs):
         for r in runs:
             if name not in r.scenarios:
                 continue
             v = r.scenarios[name].episodes["velocity_correlation"].dropna().to_numpy(float)
+            if len(v) == 0:
+                continue
             stats = {k: _fmt(x, 4) for k, x in zip(_STATS, _five(v), strict=True)}
             rows.append({"scenario": name, "run": r.label, "episodes": len(v), **stats})
         ref = paper.CORRELATION.get(name)
@@ -126,7 +131,9 @@ def wind_recognition_table(runs: list[EvalRun]) -> pd.DataFrame:
 
 
 def to_markdown(df: pd.DataFrame) -> str:
-    """A GitHub markdown table (no extra dependency)."""
+    """A GitHub markdown table (no extra dependency); a sentence when there is nothing to tabulate."""
+    if df.empty:
+        return "No scenario of these runs belongs in this table.\n"
     cols = [str(c) for c in df.columns]
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
     for _, row in df.iterrows():
