@@ -8,9 +8,10 @@ fixed radius of the first two rounds) and where the radius is measured from
 ``none`` only) and the final push under the pad top (``--final-push``, ``final_push_m`` values to
 try; default the scenarios' own) and the step cap (``--max-step``, ``max_step_m:max_step_speed_s``
 pairs to try, the cap growing with the pad's speed above the scenarios' ``max_step_speed_above_mps``;
-default the scenarios' own), scored by the mean success over one scenario per pad motion family (spl static,
-lmpl linear, cmpl curved, ctl complex; realism on), 60 episodes each, seed 5; ties go to the
-smaller mean touchdown offset.
+default the scenarios' own) and the settle rule over a still pad (``--settle``, ``settle_speed_mps``
+values to try, ``none`` for off; default the scenarios' own), scored by the mean success over one
+scenario per pad motion family (spl static, lmpl linear, cmpl curved, ctl complex; realism on), 60
+episodes each, seed 5; ties go to the smaller mean touchdown offset.
 Prints the ranking (best first) and the scenario profiles' current constants for comparison.
 """
 
@@ -55,6 +56,8 @@ def main() -> None:
                     " scenarios' own")
     ap.add_argument("--max-step", default="", help="comma-separated m:k pairs, max_step_m [m] : max_step_speed_s"
                     " [s]; default the scenarios' own")
+    ap.add_argument("--settle", default="", help="comma-separated settle_speed_mps [m/s] to try, none: off;"
+                    " default the scenarios' own")
     args = ap.parse_args()
     descend_lookahead = [None if v == "none" else float(v) for v in args.descend_lookahead.split(",")]
     radius_speed = [tuple(float(x) for x in pair.split(":")) for pair in args.radius_speed.split(",")]
@@ -63,26 +66,29 @@ def main() -> None:
     final_push = [float(v) for v in args.final_push.split(",")] if args.final_push else [current.final_push_m]
     max_step = ([tuple(float(x) for x in pair.split(":")) for pair in args.max_step.split(",")] if args.max_step
                 else [(current.max_step_m, current.max_step_speed_s)])  # fmt: skip
+    settle = ([None if v == "none" else float(v) for v in args.settle.split(",")] if args.settle
+              else [current.settle_speed_mps])  # fmt: skip
     base = score(profiles, {}, args.episodes, args.seed)
     print(f"current (lookahead {current.lookahead_s}, radius {current.descend_radius_m}, step "
           f"{current.descend_step_m}, radius per speed {current.descend_radius_speed_s}:"
           f"{current.descend_radius_speed_above_mps}, descend lookahead {current.descend_lookahead_s}, final push "
-          f"{current.final_push_m}, step cap {current.max_step_m}:{current.max_step_speed_s}): "
+          f"{current.final_push_m}, step cap {current.max_step_m}:{current.max_step_speed_s}, settle "
+          f"{current.settle_speed_mps}): "
           f"success {base[0]:.3f}, "
           f"offset {base[1]:.2f} cm, per family {base[2]}")
     rows = []
     grid = itertools.product(LOOKAHEAD_S, DESCEND_RADIUS_M, DESCEND_STEP_M, radius_speed, descend_lookahead,
-                             final_push, max_step)  # fmt: skip
-    for la, rad, step, (rs, above), dla, push, (cap, cap_k) in grid:
+                             final_push, max_step, settle)  # fmt: skip
+    for la, rad, step, (rs, above), dla, push, (cap, cap_k), settle_mps in grid:
         upd = {"lookahead_s": la, "descend_radius_m": rad, "descend_step_m": step, "descend_radius_speed_s": rs,
                "descend_radius_speed_above_mps": above, "descend_lookahead_s": dla, "final_push_m": push,
-               "max_step_m": cap, "max_step_speed_s": cap_k}
+               "max_step_m": cap, "max_step_speed_s": cap_k, "settle_speed_mps": settle_mps}
         s, off, per = score(profiles, upd, args.episodes, args.seed)
-        rows.append((-s, off, la, rad, step, f"{rs}:{above}", dla, push, f"{cap}:{cap_k}", per))
+        rows.append((-s, off, la, rad, step, f"{rs}:{above}", dla, push, f"{cap}:{cap_k}", settle_mps, per))
     rows.sort(key=lambda r: r[:2])
-    for neg, off, la, rad, step, rs, dla, push, cap, per in rows[:10]:
+    for neg, off, la, rad, step, rs, dla, push, cap, settle_mps, per in rows[:10]:
         print(f"lookahead {la} radius {rad} step {step} radius per speed {rs} descend lookahead {dla} final push "
-              f"{push} step cap {cap}: success {-neg:.3f}, offset {off:.2f} cm, per family "
+              f"{push} step cap {cap} settle {settle_mps}: success {-neg:.3f}, offset {off:.2f} cm, per family "
               f"{[round(p, 3) for p in per]}", flush=True)
 
 

@@ -8,10 +8,10 @@ for ``--episodes`` episodes of ``--seed``. The rule is ``select_actor.py``'s: th
 success, successes at most ``--tie-episodes`` episodes short of the best counting as tied, then
 the smallest mean touchdown offset. ``OUT`` is written as ``set_guidance.py`` writes (the card's
 ``guidance_changes`` says what changed from what); the choice is printed with every candidate's
-line. The search is staged: ``LATER_FIELDS`` (the residual's scales) are held at the actor's own
+line. The search is staged: ``LATER_FIELDS`` (the residual's scales and the settle rule) are held at the actor's own
 values while the rest of the grid is flown, then every combination of their grid values is flown
-on that choice; the rule picks among everything flown (81 settings of the default grid, 73 + 8;
-``--full-grid`` flies all 649). A field the grid does not name keeps the actor's own value.
+on that choice; the rule picks among everything flown (at most 99 settings of the default grid, 73 + 26;
+``--full-grid`` flies all 1945). A field the grid does not name keeps the actor's own value.
 Measured reason for tuning at all (round 6): one guidance does not fit every seed of
 ``tornado.yaml``. Round 5's (lookahead 0.5 s, radius 0.1 m + 0.3 s x pad speed) lands seed 2's
 chases 40 % of the time; radius 0.15 m instead lands them 100 % (100 episodes, seed 2000). Tuned,
@@ -54,14 +54,17 @@ DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
     "residual_xy_full_mps": (0.08,),
     "residual_xy_gain": (1.0, 0.5, 0.25),
     "residual_z_still_gain": (1.0, 0.5, 0.3),
+    "settle_speed_mps": (None, 0.1, 0.15),
 }
 # Round 11 added the growing step cap (0.3 m + 1.2 s x pad speed lands 0.3-0.6 m/s pads 97.5 % instead of
 # 89.5 %, 200 episodes, seed 1), the 20 cm push and scales down to a quarter (the bundled network's law,
-# chosen on the selection seed by small full grids); round 12 the height residual's still-pad scale.
+# chosen on the selection seed by small full grids); round 12 the height residual's still-pad scale; round 13
+# the settle rule over a still pad (with all of the height residual there, the bundled network lands SPL 0.25 cm,
+# SPL-WD-4500 0.70 and SPL-WD-8500 2.04 instead of 0.49 / 0.76 / 2.11 cm, 100 episodes, seed 2000).
 # Searched last, on the law the rest of the grid chose (``--full-grid``: every combination). Replayed
 # from round 7's full runs of seeds 1-4, the staged search flies 21 of 55 settings and picks laws landing
 # 1.88 / 2.05 / 2.00 / 2.35 cm on the selection seed against the full grid's 1.77 / 2.05 / 1.88 / 2.35.
-LATER_FIELDS = ("residual_xy_gain", "residual_z_still_gain")
+LATER_FIELDS = ("residual_xy_gain", "residual_z_still_gain", "settle_speed_mps")
 
 
 def parse_grid(entries: list[str]) -> dict[str, tuple[float | None, ...]]:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tornadodrone.ekf.baseline import EkfPidBaseline
-from tornadodrone.env.action import action_target, guidance_target
+from tornadodrone.env.action import action_target, guidance_target, settle_hold
 from tornadodrone.env.observation import measure
 from tornadodrone.env.pad import LINEAR, PadState, reset_pad
 from tornadodrone.env.reward import landing_reward
@@ -200,6 +200,39 @@ def test_the_height_residual_softens_over_a_still_pad_only_and_the_file_carries_
     assert Agent.load(tmp_path / "a.safetensors").guidance.residual_z_still_gain == 0.3
 
 
+def test_the_law_lets_a_swinging_drone_settle_over_a_still_pad_before_it_descends(tmp_path):
+    g = GuidanceConfig(descend_radius_m=0.2, final_height_m=0.08, settle_speed_mps=0.1, settle_still_below_mps=0.05)
+    # five drones 1 cm off their pad's centre: 0.3 m up and swinging at 0.2 m/s over a still pad; 0.3 m up and
+    # slow (0.05 m/s); 0.3 m up over a pad moving at 0.3 m/s, 0.2 m/s faster than it; 5 cm up (the final
+    # push) and swinging; 0.3 m up, swinging, over a pad whose estimate drifts at 0.04 m/s (still)
+    drone = np.array([[0.01, 0, 0.3], [0.01, 0, 0.3], [0.01, 0, 0.3], [0.01, 0, 0.05], [0.01, 0, 0.3]])
+    pad_pos, pad_vel = np.zeros((5, 3)), np.zeros((5, 3))
+    pad_vel[2, 0], pad_vel[4, 1] = 0.3, 0.04
+    drone_vel = pad_vel + np.array([[0.2, 0, 0], [0.05, 0, 0], [0.2, 0, 0], [0.2, 0, 0], [0, 0.2, 0]])
+    law = guidance_target(drone, pad_pos, pad_vel, g)
+    assert (law[:, 2] < drone[:, 2]).all()  # the law alone descends (or pushes) everywhere
+    held = settle_hold(law, drone, drone_vel, pad_pos, pad_vel, g)
+    np.testing.assert_array_equal(held[:, 2] == drone[:, 2], [True, False, False, False, True])
+    np.testing.assert_array_equal(held[:, :2], law[:, :2])  # only the height is held
+    np.testing.assert_array_equal(held[[1, 2, 3]], law[[1, 2, 3]])
+    climb = law.copy()
+    climb[:, 2] = 0.5
+    np.testing.assert_array_equal(settle_hold(climb, drone, drone_vel, pad_pos, pad_vel, g), climb)  # never lowered
+    off = g.model_copy(update={"settle_speed_mps": None})
+    np.testing.assert_array_equal(settle_hold(law, drone, drone_vel, pad_pos, pad_vel, off), law)
+    # the agent's targets go through it last: a full downward residual does not move a swinging drone down
+    raw = np.zeros((5, 15))
+    raw[:, 3:6], raw[:, 9:12], raw[:, 12:15] = drone_vel, pad_pos - drone, pad_vel - drone_vel
+    down = action_target(drone, -np.ones((5, 3)), 0.1, "residual", raw, g)
+    assert down[0, 2] == drone[0, 2] and down[1, 2] < drone[1, 2] - 0.1
+    with pytest.raises(ValueError, match="settle_speed_mps"):
+        GuidanceConfig(settle_speed_mps=0.0)
+    prof = residual_profile(settle_speed_mps=0.1, settle_still_below_mps=0.08)
+    zero_actor(prof).save(tmp_path / "a.safetensors")
+    loaded = Agent.load(tmp_path / "a.safetensors").guidance
+    assert (loaded.settle_speed_mps, loaded.settle_still_below_mps) == (0.1, 0.08)
+
+
 def test_the_baseline_flies_the_same_guidance_law():
     prof = load_profile(resolve_scenarios("cmpl")[0])
     world = World(prof.env, n=3)
@@ -209,17 +242,20 @@ def test_the_baseline_flies_the_same_guidance_law():
     base.reset(np.ones(3, bool), m)
     got = base.targets(m)
     est = base.pad_estimate
-    np.testing.assert_array_equal(got, guidance_target(m.drone_pos, est[:, :3], est[:, 3:], prof.baseline))
+    law = guidance_target(m.drone_pos, est[:, :3], est[:, 3:], prof.baseline)
+    held = settle_hold(law, m.drone_pos, m.drone_vel, est[:, :3], est[:, 3:], prof.baseline)
+    np.testing.assert_array_equal(got, held)
 
 
-def test_the_baseline_pushes_deeper_and_leads_fast_pads_on_crazyflie_pid_only():
+def test_the_baseline_pushes_deeper_leads_fast_pads_and_settles_on_crazyflie_pid_only():
     for scenario in [*resolve_scenarios("all"), *resolve_scenarios("chase"), *resolve_scenarios("chase-wd-8500")]:
         prof = load_profile(scenario)
         assert prof.env.controller == "crazyflie-pid"
         # round 10's push and round 11's growing step cap (the scenarios' baseline.crazyflie_pid)
         assert (prof.baseline.final_push_m, prof.baseline.max_step_m, prof.baseline.max_step_speed_s) == (0.2, 0.3, 0.8)
+        assert prof.baseline.settle_speed_mps == 0.3  # round 13's settle over a still pad
         dsl = with_controller(prof, "dsl").baseline  # dsl keeps the section's own
-        assert (dsl.final_push_m, dsl.max_step_m, dsl.max_step_speed_s) == (0.05, 0.3, 0.0)
+        assert (dsl.final_push_m, dsl.max_step_m, dsl.max_step_speed_s, dsl.settle_speed_mps) == (0.05, 0.3, 0.0, None)
 
 
 def test_a_zero_residual_agent_lands_like_the_guidance_law_and_records_its_mode(tmp_path):

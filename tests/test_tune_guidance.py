@@ -52,18 +52,21 @@ def test_the_staged_search_holds_the_actors_scales_then_flies_the_grids_on_the_f
     trained = GuidanceConfig(lookahead_s=0.45, descend_radius_m=0.25, descend_step_m=0.15)
     first, later = split_grid(DEFAULT_GRID, LATER_FIELDS, trained)
     assert first["residual_xy_gain"] == (1.0,) and first["residual_z_still_gain"] == (1.0,)  # the actor's own
-    assert later == {"residual_xy_gain": (1.0, 0.5, 0.25), "residual_z_still_gain": (1.0, 0.5, 0.3)}
+    assert first["settle_speed_mps"] == (None,)
+    assert later == {"residual_xy_gain": (1.0, 0.5, 0.25), "residual_z_still_gain": (1.0, 0.5, 0.3),
+                     "settle_speed_mps": (None, 0.1, 0.15)}  # fmt: skip
     quarter = GuidanceConfig(residual_xy_still_mps=0.03, residual_xy_full_mps=0.08, residual_xy_gain=0.25)
     assert split_grid(DEFAULT_GRID, LATER_FIELDS, quarter)[0]["residual_xy_gain"] == (0.25,)
     stage1 = candidates(trained, first)
-    assert len(stage1) == 73 and {(g.residual_xy_gain, g.residual_z_still_gain) for g in stage1} == {(1.0, 1.0)}
+    staged = {(g.residual_xy_gain, g.residual_z_still_gain, g.settle_speed_mps) for g in stage1}
+    assert len(stage1) == 73 and staged == {(1.0, 1.0, None)}
     stage2 = candidates(stage1[7], later)
-    assert len(stage2) == 9 and stage2[0] == stage1[7]  # the choice itself, then the 8 other scale pairs
-    assert {(g.residual_xy_gain, g.residual_z_still_gain) for g in stage2} == {
-        (xy, z) for xy in (1.0, 0.5, 0.25) for z in (1.0, 0.5, 0.3)}
-    unscaled = {"residual_xy_gain": 1.0, "residual_z_still_gain": 1.0}
+    assert len(stage2) == 27 and stage2[0] == stage1[7]  # the choice itself, then the 26 other combinations
+    assert {(g.residual_xy_gain, g.residual_z_still_gain, g.settle_speed_mps) for g in stage2} == {
+        (xy, z, v) for xy in (1.0, 0.5, 0.25) for z in (1.0, 0.5, 0.3) for v in (None, 0.1, 0.15)}
+    unscaled = {"residual_xy_gain": 1.0, "residual_z_still_gain": 1.0, "settle_speed_mps": None}
     assert all(g.model_copy(update=unscaled) == stage1[7] for g in stage2)
-    assert len(candidates(trained, DEFAULT_GRID)) == 649  # --full-grid
+    assert len(candidates(trained, DEFAULT_GRID)) == 1945  # --full-grid
     assert split_grid(DEFAULT_GRID, (), trained) == (DEFAULT_GRID, {})
     # a field the grid leaves out keeps the actor's own value
     grown = trained.model_copy(update={"descend_radius_speed_s": 1.0, "descend_radius_speed_above_mps": 0.5})
@@ -75,7 +78,7 @@ def test_writes_the_chosen_law_with_the_same_network_and_says_what_changed(tmp_p
     out = tmp_path / "tuned.safetensors"
     g = Agent.load(BUNDLED_POLICY).guidance  # the other fields at the file's values: two settings to fly
     kept = [f"{k}={getattr(g, k)}" for k in ("residual_xy_gain", "descend_lookahead_s", "max_step_speed_s",
-                                             "final_push_m", "residual_z_still_gain")]  # fmt: skip
+                                             "final_push_m", "residual_z_still_gain", "settle_speed_mps")]  # fmt: skip
     res = run(str(BUNDLED_POLICY), str(out), "--episodes", "2", "--grid", "lookahead_s=0.3",
               "--grid", "descend_radius_m=0.3", *(a for k in kept for a in ("--grid", k)))  # fmt: skip
     assert res.returncode == 0, res.stderr

@@ -280,6 +280,14 @@ DescendLookahead = Annotated[
 ]
 FinalPush = Annotated[float, Field(gt=0, le=10, description="below final_height_m, aim this far under the pad top")]
 StepCap = Annotated[float, Field(gt=0, le=10, description="target at most this far from the drone")]
+SettleSpeed = Annotated[
+    float | None,
+    Field(gt=0, le=100, description="over a still pad, above final_height_m, hold the height while the drone moves "
+                                   "faster than this relative to the pad [m/s] (unset: never hold)"),
+]
+StillPadSpeed = Annotated[
+    float, Field(ge=0, le=100, description="for settle_speed_mps: a pad at most this fast (estimated, m/s) is still")
+]
 StepPerSpeed = Annotated[
     float, Field(ge=0, le=60, description="the step cap grows by this times the pad's horizontal speed (0: fixed cap)")
 ]
@@ -296,7 +304,12 @@ class GuidanceConfig(_Strict):
     ``max_step_m`` plus ``max_step_speed_s`` times the pad's speed above
     ``max_step_speed_above_mps`` (the firmware's position loop
     trails its target by about v / 2 s, so a fixed cap of 0.3 m cannot lead a pad faster than
-    about 0.5 m/s; a short step lands a still pad gently). The defaults
+    about 0.5 m/s; a short step lands a still pad gently); with ``settle_speed_mps`` set, over a
+    pad at most ``settle_still_below_mps`` fast and above ``final_height_m``, hold the height while
+    the drone moves faster than that relative to the pad (settle, then descend: round 13, 100
+    episodes, seed 2000, SPL 0.43 -> 0.12 cm for the baseline, 0.49 -> 0.22 for the bundled agent;
+    the still speed is 0.1 m/s because the observation's pad velocity, mocap differences through a
+    50 ms low-pass, wanders past 0.05 m/s over a still pad: there the agent lands SPL 0.33). The defaults
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
     holds the round-6 one).
 
@@ -323,6 +336,8 @@ class GuidanceConfig(_Strict):
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
     final_push_m: FinalPush = 0.05
+    settle_speed_mps: SettleSpeed = None
+    settle_still_below_mps: StillPadSpeed = 0.1
     residual_xy_still_mps: float = Field(
         0.0, ge=0, le=100, description="at or below this estimated pad speed the residual moves the target only in z"
     )
@@ -445,6 +460,8 @@ class BaselineTuning(_Strict):
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float | None = Field(None, gt=0, le=10)
     final_push_m: FinalPush | None = None
+    settle_speed_mps: SettleSpeed = None
+    settle_still_below_mps: StillPadSpeed | None = None
 
 
 class BaselineConfig(_Strict):
@@ -464,6 +481,8 @@ class BaselineConfig(_Strict):
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")
     final_push_m: FinalPush = 0.05
+    settle_speed_mps: SettleSpeed = None
+    settle_still_below_mps: StillPadSpeed = 0.1
     crazyflie_pid: BaselineTuning | None = Field(
         None, description="constants tuned for env.controller crazyflie-pid; they replace the ones above there"
     )

@@ -40,3 +40,5 @@ baseline:                  # the section's own constants (the defaults) fly with
     descend_step_m: 0.15
     final_push_m: 0.2     # round 10: 5, 10, 20, 30 cm, the rest as above, 200 episodes per family, seed 7
     max_step_speed_s: 0.8 # round 11: the step cap 0.3 m + 0.8 s x pad speed (0.25/0.3 m x 0-1.5 s, the rest as above, seed 7)
+    settle_speed_mps: 0.3 # round 13: over a still pad, descend once under 0.3 m/s relative to it (off, 0.05-0.5 m/s;
+                          # 200 episodes, seed 7, on spl-ctl, chase and both spl-wd: 1.805 cm, off 1.806)

@@ -6,10 +6,11 @@ tracks the pad from noisy mocap. The same onboard PID the agent drives then flie
 steered by the guidance law :func:`tornadodrone.env.action.guidance_target` on the filtered
 pad: over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m``; once
 the horizontal error is under ``descend_radius_m`` it descends, and below ``final_height_m`` it
-pushes down onto the pad (aiming ``final_push_m`` under its top). Targets are kept within
-``max_step_m`` of the drone (plus ``max_step_speed_s`` per m/s of pad speed, so a fast pad can be
-led) so the PID never tilts past its sane range. (A ``residual`` agent adds its action to the
-same law.) The model is linear, so the "EKF" is the plain Kalman filter.
+pushes down onto the pad (aiming ``final_push_m`` under its top); with ``settle_speed_mps`` set,
+a drone swinging over a still pad first settles (:func:`tornadodrone.env.action.settle_hold`).
+Targets are kept within ``max_step_m`` of the drone (plus ``max_step_speed_s`` per m/s of pad
+speed, so a fast pad can be led) so the PID never tilts past its sane range. (A ``residual``
+agent adds its action to the same law.) The model is linear, so the "EKF" is the plain Kalman filter.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
-from tornadodrone.env.action import guidance_target
+from tornadodrone.env.action import guidance_target, settle_hold
 from tornadodrone.env.observation import Measurement
 from tornadodrone.profiles import BaselineConfig
 
@@ -64,4 +65,6 @@ class EkfPidBaseline:
             kf.predict()
             kf.update(m.pad_pos[i])
             self.pad_estimate[i] = kf.x
-        return guidance_target(m.drone_pos, self.pad_estimate[:, :3], self.pad_estimate[:, 3:], cfg)
+        pad_pos, pad_vel = self.pad_estimate[:, :3], self.pad_estimate[:, 3:]
+        return settle_hold(guidance_target(m.drone_pos, pad_pos, pad_vel, cfg), m.drone_pos, m.drone_vel, pad_pos,
+                           pad_vel, cfg)  # fmt: skip

@@ -10,7 +10,8 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
   ``f`` (per axis: :func:`residual_xy_fraction` in x and y, :func:`residual_z_fraction` in z;
   1 unless the guidance constants say otherwise) keeps the horizontal residual off over a still
   pad, sets its scale, and can soften the height residual there. Action 0 flies the guidance
-  law; the agent learns the correction.
+  law; the agent learns the correction. The law's settle rule (:func:`settle_hold`) applies last,
+  to the sum, with the observation's drone velocity.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
 actions through :func:`action_target`.
@@ -43,6 +44,8 @@ class GuidanceConstants(Protocol):
     descend_step_m: float
     final_height_m: float
     final_push_m: float
+    settle_speed_mps: float | None
+    settle_still_below_mps: float
 
 
 def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps: np.ndarray,
@@ -82,6 +85,36 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     norm = np.linalg.norm(step, axis=1, keepdims=True)
     cap = _grown(g.max_step_m, g.max_step_speed_s, pad_speed_mps, g.max_step_speed_above_mps)[:, None]
     return drone_pos_m + step * np.minimum(1.0, cap / np.maximum(norm, 1e-9))
+
+
+def settle_hold(target_m: np.ndarray, drone_pos_m: np.ndarray, drone_vel_mps: np.ndarray, pad_pos_m: np.ndarray,
+                pad_vel_mps: np.ndarray, g: GuidanceConstants) -> np.ndarray:  # fmt: skip
+    """``target_m`` with its height kept at least the drone's where the law says settle first.
+
+    Where ``g.settle_speed_mps`` is set, the pad's estimated horizontal speed is at most
+    ``settle_still_below_mps``, the drone is ``final_height_m`` or more above the pad top and its
+    horizontal speed relative to the pad exceeds ``settle_speed_mps``: a drone still swinging
+    from its approach would carry that speed into the touchdown. (Held in the final push too, or
+    over a moving pad, a gusty wind or a moving pad would keep it from ever landing.)
+
+    Args:
+        target_m: (n, 3) [m, world] targets from the law (and a residual on top of it).
+        drone_pos_m, drone_vel_mps: (n, 3) [m, m/s, world] the drone's measured position and velocity.
+        pad_pos_m, pad_vel_mps: (n, 3) [m, m/s, world] the pad-top estimate the law used.
+        g: the law's constants.
+
+    Returns:
+        (n, 3) [m, world] targets; ``target_m`` itself when settling is off.
+    """
+    if g.settle_speed_mps is None:
+        return target_m
+    still = np.linalg.norm(pad_vel_mps[:, :2], axis=1) <= g.settle_still_below_mps
+    above = drone_pos_m[:, 2] - pad_pos_m[:, 2] >= g.final_height_m
+    swinging = np.linalg.norm(drone_vel_mps[:, :2] - pad_vel_mps[:, :2], axis=1) > g.settle_speed_mps
+    hold = still & above & swinging
+    out = target_m.copy()
+    out[hold, 2] = np.maximum(out[hold, 2], drone_pos_m[hold, 2])
+    return out
 
 
 def _grown(base_m: float, per_speed_s: float, speed_mps: np.ndarray, floor_mps: float) -> np.ndarray:
@@ -126,7 +159,8 @@ def action_target(
     fraction = np.empty_like(base)
     fraction[:, :2] = residual_xy_fraction(pad_speed_mps, guidance)[:, None]
     fraction[:, 2] = residual_z_fraction(pad_speed_mps, guidance)
-    return (base + fraction * np.atleast_2d(offset)).reshape(np.shape(pos_m))
+    target = settle_hold(base + fraction * np.atleast_2d(offset), pos2, raw2[:, _VEL], pad_pos, pad_vel, guidance)
+    return target.reshape(np.shape(pos_m))
 
 
 def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
