@@ -50,8 +50,8 @@ DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
     "descend_lookahead_s": (0.0, 0.05, 0.1),
     "max_step_speed_s": (0.0, 1.2),
     "final_push_m": (0.05, 0.2),
-    "residual_xy_still_mps": (0.03,),
-    "residual_xy_full_mps": (0.08,),
+    "residual_xy_still_mps": (0.1,),
+    "residual_xy_full_mps": (0.15,),
     "residual_xy_gain": (1.0, 0.5, 0.25),
     "residual_z_still_gain": (1.0, 0.5, 0.3),
     "settle_speed_mps": (None, 0.1, 0.15),
@@ -60,7 +60,10 @@ DEFAULT_GRID: dict[str, tuple[float | None, ...]] = {
 # 89.5 %, 200 episodes, seed 1), the 20 cm push and scales down to a quarter (the bundled network's law,
 # chosen on the selection seed by small full grids); round 12 the height residual's still-pad scale; round 13
 # the settle rule over a still pad (with all of the height residual there, the bundled network lands SPL 0.25 cm,
-# SPL-WD-4500 0.70 and SPL-WD-8500 2.04 instead of 0.49 / 0.76 / 2.11 cm, 100 episodes, seed 2000).
+# SPL-WD-4500 0.70 and SPL-WD-8500 2.04 instead of 0.49 / 0.76 / 2.11 cm, 100 episodes, seed 2000) and the still-pad
+# gate at 0.1-0.15 m/s instead of round 5's 0.03-0.08: the observation's pad velocity (mocap differences, 50 ms
+# low-pass) wanders past 0.03 m/s over a still pad and let the horizontal residual on there (the bundle: SPL-WD-4500
+# 0.72 -> 0.60, SPL-WD-8500 2.01 -> 1.88, LMPL 1.43 -> 1.36 cm).
 # Searched last, on the law the rest of the grid chose (``--full-grid``: every combination). Replayed
 # from round 7's full runs of seeds 1-4, the staged search flies 21 of 55 settings and picks laws landing
 # 1.88 / 2.05 / 2.00 / 2.35 cm on the selection seed against the full grid's 1.77 / 2.05 / 1.88 / 2.35.
