@@ -218,6 +218,9 @@ def test_the_law_lets_a_swinging_drone_settle_over_a_still_pad_before_it_descend
     climb = law.copy()
     climb[:, 2] = 0.5
     np.testing.assert_array_equal(settle_hold(climb, drone, drone_vel, pad_pos, pad_vel, g), climb)  # never lowered
+    high = drone.copy()
+    high[:, 2] = 1.2  # far above the approach height (0.35 m): held there too, so it crosses high, then descends
+    assert settle_hold(guidance_target(high, pad_pos, pad_vel, g), high, drone_vel, pad_pos, pad_vel, g)[0, 2] == 1.2
     off = g.model_copy(update={"settle_speed_mps": None})
     np.testing.assert_array_equal(settle_hold(law, drone, drone_vel, pad_pos, pad_vel, off), law)
     # the agent's targets go through it last: a full downward residual does not move a swinging drone down

@@ -306,10 +306,10 @@ class GuidanceConfig(_Strict):
     trails its target by about v / 2 s, so a fixed cap of 0.3 m cannot lead a pad faster than
     about 0.5 m/s; a short step lands a still pad gently); with ``settle_speed_mps`` set, over a
     pad at most ``settle_still_below_mps`` fast and above ``final_height_m``, hold the height while
-    the drone moves faster than that relative to the pad (settle, then descend: round 13, 100
-    episodes, seed 2000, SPL 0.43 -> 0.12 cm for the baseline, 0.49 -> 0.22 for the bundled agent;
-    the still speed is 0.1 m/s because the observation's pad velocity, mocap differences through a
-    50 ms low-pass, wanders past 0.05 m/s over a still pad: there the agent lands SPL 0.33). The defaults
+    the drone moves faster than that relative to the pad, so it crosses to a still pad at the
+    height it started and comes down once slow (:func:`tornadodrone.env.action.settle_hold`;
+    round 13. The still speed is 0.1 m/s because the observation's pad velocity, mocap
+    differences through a 50 ms low-pass, wanders past 0.05 m/s over a still pad). The defaults
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
     holds the round-6 one).
 

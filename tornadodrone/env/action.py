@@ -93,9 +93,12 @@ def settle_hold(target_m: np.ndarray, drone_pos_m: np.ndarray, drone_vel_mps: np
 
     Where ``g.settle_speed_mps`` is set, the pad's estimated horizontal speed is at most
     ``settle_still_below_mps``, the drone is ``final_height_m`` or more above the pad top and its
-    horizontal speed relative to the pad exceeds ``settle_speed_mps``: a drone still swinging
-    from its approach would carry that speed into the touchdown. (Held in the final push too, or
-    over a moving pad, a gusty wind or a moving pad would keep it from ever landing.)
+    horizontal speed relative to the pad exceeds ``settle_speed_mps``. So a drone crosses to a
+    still pad at the height it started from and comes down once it is slow: it does not carry its
+    approach's speed into the touchdown. (Held in the final push too, or over a moving pad, a gusty
+    wind or a moving pad would keep it from ever landing. Held only down to ``approach_height_m``
+    instead, so the drone still comes down to it while crossing, it lands a still pad farther off
+    than without the rule: round 13, the baseline, SPL 0.56 cm at 0.1 m/s against 0.38 off.)
 
     Args:
         target_m: (n, 3) [m, world] targets from the law (and a residual on top of it).
