@@ -27,8 +27,11 @@ cflib-examples: setup
 # Two pytest-xdist workers: most slow tests wait on a subprocess, a socket or a real-time flight, so a
 # second worker uses the time. The Ray tests share one worker (xdist_group "ray"), one cluster at a time,
 # and so does each module whose fixture builds something once (the wheel, run folders, a tiny training).
+# One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
+# BLAS threads on two cores ran about four times slower (round 13: two guidance tunes, 13 settings in
+# 6 min against 99 in 6.8 min with one thread each).
 PYTEST_WORKERS ?= 2
-PYTEST := $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 test: setup vrpn cflib-examples
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
 	$(PYTEST)
