@@ -32,8 +32,11 @@ from tornadodrone.paths import cflib_cache_dir
 _RADIO_URI = re.compile(r"^radio://[0-9A-Za-z]+(/\d{1,3}(/(250K|1M|2M)(/[0-9A-Fa-f]{10})?)?)?/?(\?.*)?$")
 
 
-def check_uri(uri: str) -> tuple[str, int] | None:
+def check_uri(uri: str, resolve: bool = True) -> tuple[str, int] | None:
     """Validate a link URI before anything starts; return ``(host, port)`` for ``udp://``.
+
+    Args:
+        resolve: also look a ``udp://`` host up (``False``: the URI's form only).
 
     Raises:
         BadInputError: the URI is malformed (exit 2).
@@ -58,6 +61,8 @@ def check_uri(uri: str) -> tuple[str, int] | None:
         url, port = urlparse("udp://"), -1
     if not url.hostname or port is None or not 0 < port < 65536:
         raise BadInputError(f"flight.uri: {uri!r} is not udp://host:port with a port in 1-65535")
+    if not resolve:
+        return url.hostname, port
     try:
         socket.getaddrinfo(url.hostname, port, socket.AF_INET, socket.SOCK_DGRAM)
     except (OSError, UnicodeError):  # UnicodeError: a label IDNA cannot encode (empty, over 63 characters)

@@ -46,7 +46,7 @@ if TYPE_CHECKING:
 
 PAD_VELOCITY_TAU_S = 0.05  # the pad-velocity low-pass of the flight (and of realism.pad_velocity_tau_s)
 
-__all__ = ["Flight", "FlightError", "FlightLog", "fly", "fly_profile", "preflight_checks"]
+__all__ = ["Flight", "FlightError", "FlightLog", "check_flight", "fly", "fly_profile", "preflight_checks"]
 
 BATTERY_WAIT_S = 2.0  # the battery block comes every 100 ms; no reading in this long: link broken
 POLL_S = 0.01  # waiting loops (battery, first frame, landing) check this often
@@ -73,9 +73,10 @@ def fence_of(cfg: FlightConfig) -> sv.Fence:
     return sv.Fence(lo, hi)
 
 
-def preflight_checks(cfg: FlightConfig, agent: Agent) -> FlightPilot:
-    """Everything checked before anything starts: URI, fence, what the agent flies with."""
-    check_uri(cfg.uri)
+def preflight_checks(cfg: FlightConfig, agent: Agent, resolve_host: bool = True) -> FlightPilot:
+    """Everything checked before anything starts: URI (and its host, with ``resolve_host``), fence,
+    what the agent flies with."""
+    check_uri(cfg.uri, resolve=resolve_host)
     fence_of(cfg)
     return FlightPilot(agent)
 
@@ -354,16 +355,17 @@ def _real_mocap(cfg: FlightConfig) -> Callable[[], MocapSource]:
 
 
 def check_flight(profile: Profile, agent: Agent, out_dir: Path) -> tuple[FlightPilot, DryRun | None]:
-    """Every check a flight makes before anything starts: URI, fence, the agent, a dry run's scenario,
-    then the run folder (created, nothing written in it).
+    """Every check of the flight's input, before anything starts: the URI's form, fence, the agent, a
+    dry run's scenario, then the run folder (created, nothing written in it). Looking the link's
+    host up is the flight's first step (:func:`fly_profile`): a host that does not resolve is a
+    flight that could not start, and its run folder says so.
 
     Raises:
         BadInputError: bad input (exit 2).
-        FlightError: a ``udp://`` host that does not resolve (exit 3).
     """
     from tornadodrone.link.dryrun import DryRun
 
-    pilot = preflight_checks(profile.flight, agent)
+    pilot = preflight_checks(profile.flight, agent, resolve_host=False)
     dry = DryRun(profile.flight) if profile.flight.emulator is not None else None  # resolves the scenario
     check_writable(out_dir)
     return pilot, dry
@@ -379,14 +381,15 @@ def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | No
 
     Raises:
         TornadoError: a check failed or the flight could not start; its ``exit_code`` says why
-            (:func:`check_flight`'s errors: before anything started, no run folder written;
-            FlightError: 3-7, the run folder written).
+            (:func:`check_flight`'s BadInputError: before anything started, no run folder
+            written; FlightError: 3-7, the run folder written).
     """
     cfg, clock = profile.flight, clock or MonotonicClock()
     pilot, dry = check_flight(profile, agent, out_dir)
     log = FlightLog(on_event=on_event)
     t0 = clock.now()
     try:
+        check_uri(cfg.uri)  # the host lookup: exit 3, logged
         with contextlib.ExitStack() as stack:
             make_mocap = dry.start(stack) if dry is not None else _real_mocap(cfg)
             fly(cfg, pilot, CrazyflieLink(cfg.uri, clock, cfg.controller), make_mocap, log, clock)
