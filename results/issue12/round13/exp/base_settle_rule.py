@@ -11,18 +11,16 @@ from tornadodrone.ekf import EkfPidBaseline
 from tornadodrone.evaluation.runner import run_scenario
 import numpy as np
 import tornadodrone.ekf.baseline as baseline_mod
+from tornadodrone.env.action import settle_hold as _settle_hold
 
 
 def settle_floor(target_m, drone_pos_m, drone_vel_mps, pad_pos_m, pad_vel_mps, g):
-    if g.settle_speed_mps is None:
-        return target_m
-    still = np.linalg.norm(pad_vel_mps[:, :2], axis=1) <= g.settle_still_below_mps
-    above = drone_pos_m[:, 2] - pad_pos_m[:, 2] >= g.final_height_m
-    swinging = np.linalg.norm(drone_vel_mps[:, :2] - pad_vel_mps[:, :2], axis=1) > g.settle_speed_mps
-    hold = still & above & swinging
+    """settle_hold, but where it holds, no higher than the approach height above the pad."""
+    held = _settle_hold(target_m, drone_pos_m, drone_vel_mps, pad_pos_m, pad_vel_mps, g)
+    raised = held[:, 2] > target_m[:, 2]
     floor_z = np.minimum(drone_pos_m[:, 2], pad_pos_m[:, 2] + g.approach_height_m)
     out = target_m.copy()
-    out[hold, 2] = np.maximum(out[hold, 2], floor_z[hold])
+    out[raised, 2] = np.maximum(target_m[raised, 2], floor_z[raised])
     return out
 
 
