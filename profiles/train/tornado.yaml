@@ -24,7 +24,9 @@
 # 1-4 land 93.4-99.9 % on that seed; tuned, each meets issue 12's success bars at 500 episodes; round 7
 # adds the horizontal residual's scale to its grid; round 8 searches it last, 21 settings: seed 5 took
 # 27.0 min of training and 6.3 min of tuning; round 12's grid adds the growing step cap, the push and the
-# height residual's scale over a still pad, 81 settings).
+# height residual's scale over a still pad, 81 settings; round 13's the settle over a still pad and the
+# 0.1-0.15 m/s still-pad gate, at most 99 settings: 7-10 min per seed with two at a time and
+# OPENBLAS_NUM_THREADS=1).
 name: tornado
 seed: 1
 env:
