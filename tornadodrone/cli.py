@@ -473,7 +473,7 @@ def fly(
     link lost, 6 mocap lost (landed), 7 geofence (landed; a start outside it: not armed), 8 tilt
     limit (motors stopped), 9 emergency stop, 130 interrupted (landed).
     """
-    from tornadodrone.link.flight import check_flight, fly_profile
+    from tornadodrone.link.flight import fly_profile
     from tornadodrone.policy import BUNDLED_POLICY, Agent, PolicyError
 
     if profile is None:  # `tornado fly --pad vicon` means a real flight with that mocap system
@@ -509,16 +509,12 @@ def fly(
         typer.echo(f"{t_s:7.2f} s  {what}")
         sys.stdout.flush()
 
-    try:
-        check_flight(prof, agent, out)  # bad input: one line, nothing started, no run folder
+    try:  # bad input fails its checks before "flying": one line, nothing started, no run folder
+        log = fly_profile(prof, agent, out, on_event=on_event,
+                          on_checked=lambda: typer.echo(f"flying {prof.flight.uri} ..."))  # fmt: skip
     except TornadoError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(int(exc.exit_code)) from None
-    typer.echo(f"flying {prof.flight.uri} ...")
-    try:
-        log = fly_profile(prof, agent, out, on_event=on_event)
-    except TornadoError as exc:
-        logged = f" (flight log: {out})" if (out / "run.json").is_file() else ""
+        started = not isinstance(exc, BadInputError)  # bad input: the run.json there, if any, is another run's
+        logged = f" (flight log: {out})" if started and (out / "run.json").is_file() else ""
         typer.echo(f"error: {exc}{logged}", err=True)
         raise typer.Exit(int(exc.exit_code)) from None
     td = log.touchdown

@@ -372,12 +372,14 @@ def check_flight(profile: Profile, agent: Agent, out_dir: Path) -> tuple[FlightP
 
 
 def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | None = None,
-                on_event: Callable[[float, str], None] | None = None) -> FlightLog:  # fmt: skip
+                on_event: Callable[[float, str], None] | None = None,
+                on_checked: Callable[[], None] | None = None) -> FlightLog:  # fmt: skip
     """Fly ``profile.flight`` (with an ``emulator`` block: a dry run); write the run folder to ``out_dir``.
 
     Args:
         on_event: told ``(t_s, what)`` of every flight event as it happens; ``agent takes over``
             means airborne with the signal handlers installed.
+        on_checked: called once :func:`check_flight` has passed, before anything starts.
 
     Raises:
         TornadoError: a check failed or the flight could not start; its ``exit_code`` says why
@@ -386,6 +388,8 @@ def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | No
     """
     cfg, clock = profile.flight, clock or MonotonicClock()
     pilot, dry = check_flight(profile, agent, out_dir)
+    if on_checked is not None:
+        on_checked()
     log = FlightLog(on_event=on_event)
     t0 = clock.now()
     try:
