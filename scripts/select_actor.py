@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
@@ -22,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from results_table import TABLE_SCENARIOS  # noqa: E402
 
+from tornadodrone.ekf import EkfPidBaseline  # noqa: E402
 from tornadodrone.errors import BadInputError  # noqa: E402
 from tornadodrone.evaluation.runner import run_scenario  # noqa: E402
 from tornadodrone.policy import Agent  # noqa: E402
@@ -55,13 +57,31 @@ def score_line(label: str, success: float, offset: float, per: dict[str, tuple[f
     return f"{label}: success {100 * success:.2f} %, offset {offset:.2f} cm | {cells}"
 
 
-def choose(results: list[tuple[float, float, T]], episodes: int, tie_episodes: int) -> tuple[float, float, T]:
+def choose(results: list[tuple[float, float, T]], episodes: int, tie_episodes: int,
+           closer: Callable[[T], int] | None = None) -> tuple[float, float, T]:  # fmt: skip
     """The chosen (success, offset, item): the highest mean success, where successes at most
     ``tie_episodes`` episodes (over ``episodes`` per table scenario) short of the best tie; among the
-    tied, the smallest mean offset (the first listed on a further tie)."""
+    tied, the most scenarios landed closer than the baseline (``closer(item)``; not counted when
+    None), then the smallest mean offset (the first listed on a further tie)."""
     tol = tie_episodes / (episodes * len(TABLE_SCENARIOS)) + 1e-12
     top = max(r[0] for r in results)
-    return min((r for r in results if r[0] >= top - tol), key=lambda r: r[1])
+    tied = [r for r in results if r[0] >= top - tol]
+    return min(tied, key=lambda r: (-closer(r[2]) if closer else 0, r[1]))
+
+
+def score_baseline(episodes: int, seed: int) -> dict[str, tuple[float, float]]:
+    """Per table scenario (success, offset cm) of the EKF + PID baseline, with the scenario's own tuning."""
+    per = {}
+    for name in TABLE_SCENARIOS:
+        prof = load_profile(resolve_profile(name, "scenarios"))
+        s = run_scenario(prof, lambda n, dt, p=prof: EkfPidBaseline(n, dt, p.baseline), episodes, seed).summary
+        per[prof.name] = (s["success_rate"], s["precision_cm"]["mean"])
+    return per
+
+
+def closer_count(per: dict[str, tuple[float, float]], baseline: dict[str, tuple[float, float]]) -> int:
+    """How many scenarios ``per`` lands at a smaller mean offset than ``baseline`` (both as :func:`score_agent`'s)."""
+    return sum(per[k][1] < baseline[k][1] for k in per if k in baseline)
 
 
 def main(argv: list[str] | None = None) -> int:

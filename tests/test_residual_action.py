@@ -6,10 +6,17 @@ import numpy as np
 import pytest
 
 from tornadodrone.ekf.baseline import EkfPidBaseline
-from tornadodrone.env.action import action_target, guidance_target, settle_hold
-from tornadodrone.env.observation import measure
+from tornadodrone.env.action import (
+    PadTurnMemory,
+    action_target,
+    guidance_target,
+    residual_xy_turn_fraction,
+    settle_hold,
+)
+from tornadodrone.env.observation import Measurement, measure
 from tornadodrone.env.pad import LINEAR, PadState, reset_pad
 from tornadodrone.env.reward import landing_reward
+from tornadodrone.env.vec_env import TornadoVecEnv
 from tornadodrone.env.world import World
 from tornadodrone.evaluation.runner import run_scenario
 from tornadodrone.link.pilot import FlightPilot
@@ -401,3 +408,86 @@ def test_a_speed_scaled_time_penalty_spares_a_still_pad_and_is_full_on_a_fast_on
     scaled = np.arctanh(landing_reward(world, d, env.reward).astype(np.float64))
     free = np.arctanh(landing_reward(world, d, env.reward.model_copy(update={"time_penalty": 0.0})).astype(np.float64))
     np.testing.assert_allclose(free - scaled, [0.0, 0.1, 0.2], atol=1e-5)
+
+
+def _raw_with_pad_velocity(pad_vel_xy: np.ndarray) -> np.ndarray:
+    """Raw observations (n, 15) of still drones 0.3 m over a pad at the origin moving at ``pad_vel_xy`` (n, 2)."""
+    raw = np.zeros((len(pad_vel_xy), 15))
+    raw[:, 9:12] = [0.0, 0.0, -0.3]
+    raw[:, 12:14] = pad_vel_xy
+    return raw
+
+
+def test_the_turn_memory_reports_the_pads_velocity_change_within_its_window_and_forgets_on_reset():
+    memory = PadTurnMemory(window_steps=3)
+    straight, turned = np.array([[0.3, 0.0], [0.3, 0.0]]), np.array([[-0.3, 0.0], [0.3, 0.0]])
+    np.testing.assert_allclose(memory.update(_raw_with_pad_velocity(straight)), [0.0, 0.0])  # starts still
+    np.testing.assert_allclose(memory.update(_raw_with_pad_velocity(straight)), [0.0, 0.0])
+    np.testing.assert_allclose(memory.update(_raw_with_pad_velocity(turned)), [0.6, 0.0])  # pad 0 turned back
+    for _ in range(2):  # the turn counts for three steps in all: the window, while a straight step is in it
+        np.testing.assert_allclose(memory.update(_raw_with_pad_velocity(turned)), [0.6, 0.0])
+    np.testing.assert_allclose(memory.update(_raw_with_pad_velocity(turned)), [0.0, 0.0])  # then forgotten
+    memory.update(_raw_with_pad_velocity(straight))  # pad 0 turns again
+    memory.reset(np.array([True, False]), _raw_with_pad_velocity(np.array([[0.0, 0.2], [0.0, 0.2]])))
+    # pad 0's past is now its reset; pad 1 keeps its own
+    np.testing.assert_allclose(memory.update(_raw_with_pad_velocity(np.array([[0.0, 0.2], [-0.3, 0.0]]))),
+                               [0.0, 0.6])  # fmt: skip
+    np.testing.assert_allclose(PadTurnMemory(2).update(_raw_with_pad_velocity(np.ones((5, 2)))), np.zeros(5))
+    assert PadTurnMemory.for_law(GuidanceConfig(), 30) is None
+    assert PadTurnMemory.for_law(GuidanceConfig(residual_xy_turn_window_s=1.0), 30).window_steps == 30
+
+
+def test_the_turn_gate_keeps_the_horizontal_residual_off_on_a_straight_run_and_the_file_carries_it(tmp_path):
+    g = GuidanceConfig(residual_xy_turn_window_s=1.0, residual_xy_turn_still_mps=0.1, residual_xy_turn_full_mps=0.2)
+    raw = _raw_with_pad_velocity(np.tile([0.3, 0.0], (4, 1)))
+    drone = np.tile([0.0, 0.0, 0.3], (4, 1))
+    base = guidance_target(drone, np.zeros((4, 3)), raw[:, 12:15].copy(), g)
+    turn = np.array([0.0, 0.1, 0.15, 0.5])  # [m/s] each pad's velocity change within the window
+    residual = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, g, turn) - base
+    np.testing.assert_allclose(residual[:, 0], [0.0, 0.0, 0.05, 0.1], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 1], residual[:, 0], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 2], 0.1, atol=1e-12)  # the height residual is not gated
+    np.testing.assert_allclose(residual_xy_turn_fraction(turn, GuidanceConfig()), 1.0)  # off: all of it
+    with pytest.raises(ValueError, match="turn gate needs"):
+        action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, g)
+    with pytest.raises(ValueError, match="residual_xy_turn_full_mps .* at least"):
+        GuidanceConfig(residual_xy_turn_still_mps=0.3, residual_xy_turn_full_mps=0.2)
+    prof = residual_profile(residual_xy_turn_window_s=1.0)
+    zero_actor(prof).save(tmp_path / "a.safetensors")
+    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_turn_window_s == 1.0
+
+
+def test_the_agent_and_the_training_env_keep_the_turn_gates_memory(monkeypatch):
+    prof = residual_profile(residual_xy_turn_window_s=0.1, residual_xy_turn_still_mps=0.1,
+                            residual_xy_turn_full_mps=0.2)  # fmt: skip
+    rng = np.random.default_rng(0)
+    half = [(rng.normal(size=(8, 15)), rng.normal(size=8)), (np.zeros((3, 8)), np.full(3, np.arctanh(0.5)))]
+    agent = Agent.from_actor(MlpActor(half, training_meta(prof)))  # every action (0.5, 0.5, 0.5)
+    g = agent.guidance
+
+    def step(pad_vel_xy):
+        raw = _raw_with_pad_velocity(np.array(pad_vel_xy, float))
+        drone = np.tile([0.0, 0.0, 0.3], (len(raw), 1))
+        m = Measurement(raw, drone, np.zeros_like(drone), np.zeros_like(drone), np.zeros(len(raw)))
+        return m, agent.targets(m) - guidance_target(drone, np.zeros_like(drone), raw[:, 12:15].copy(), g)
+
+    m, residual = step([[0.3, 0.0], [0.3, 0.0]])
+    np.testing.assert_allclose(residual[:, :2], 0.0, atol=1e-12)  # a straight run: the law alone in x and y
+    _, residual = step([[-0.3, 0.0], [0.3, 0.0]])  # pad 0 turns back
+    np.testing.assert_allclose(residual[:, 0], [0.075, 0.0], atol=1e-6)
+    agent.reset(np.array([True, False]), m)  # a new episode forgets pad 0's turn
+    _, residual = step([[0.3, 0.0], [0.3, 0.0]])
+    np.testing.assert_allclose(residual[:, 0], 0.0, atol=1e-6)
+
+    # the training env passes its own memory's change of the observation it acted on
+    env_cfg = prof.env.model_copy(update={"realism": prof.env.realism.model_copy(update={"mocap_noise_m": 0.0})})
+    env = TornadoVecEnv(env_cfg, n_envs=3, seed=0)
+    seen: list = []
+    monkeypatch.setattr("tornadodrone.env.vec_env.env_action_target",
+                        lambda pos, act, raw, cfg, turn: seen.append((raw.copy(), turn)) or pos)  # fmt: skip
+    env.reset()
+    mirror = PadTurnMemory.for_law(env_cfg.guidance, env_cfg.policy_hz)
+    for _ in range(4):
+        env.step(np.zeros((3, 3), np.float32))
+    for raw, turn in seen:
+        np.testing.assert_allclose(turn, mirror.update(raw))

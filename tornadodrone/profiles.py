@@ -313,7 +313,7 @@ class GuidanceConfig(_Strict):
     are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
     holds the round-6 one).
 
-    The last four fields shape the residual, not the law: its x and y parts are scaled by 0 at or
+    The ``residual_*`` fields shape the residual, not the law: its x and y parts are scaled by 0 at or
     below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to
     ``residual_xy_gain`` at ``residual_xy_full_mps`` (measured, round 5: the bundled network's
     horizontal residual costs 1 cm on a still pad and is what lands the moving ones; round 7: at
@@ -322,6 +322,13 @@ class GuidanceConfig(_Strict):
     speed, rising linearly to 1 at the full speed (round 12: the bundled network's height residual
     hurries a still pad down). The defaults (0, 0, 1, 1) keep the full scale at every speed, as
     files before them had.
+
+    The turn gate (``residual_xy_turn_*``, round 14; off by default and in older files) scales the x
+    and y residual once more, by how much the pad's estimated horizontal velocity changed within the
+    last ``residual_xy_turn_window_s``: 0 at or below ``residual_xy_turn_still_mps``, 1 from
+    ``residual_xy_turn_full_mps`` on. On a straight run the law's constant-velocity prediction is
+    already right and the residual only adds spread; after a turn it is what lands the pad. It needs
+    memory, so whoever maps actions keeps a :class:`tornadodrone.env.action.PadTurnMemory`.
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
@@ -350,12 +357,24 @@ class GuidanceConfig(_Strict):
     residual_z_still_gain: float = Field(
         1.0, ge=0, le=1, description="the z residual's scale at or below residual_xy_still_mps (1 from the full speed)"
     )
+    residual_xy_turn_window_s: float = Field(
+        0.0, ge=0, le=10, description="the turn gate's memory: how far back a change of pad velocity counts (0: off)"
+    )
+    residual_xy_turn_still_mps: float = Field(
+        0.1, ge=0, le=100, description="a pad velocity change at or below this within the window: no x and y residual"
+    )
+    residual_xy_turn_full_mps: float = Field(
+        0.2, ge=0, le=100, description="a pad velocity change from this on: all of the x and y residual"
+    )
 
     @model_validator(mode="after")
     def _gate_rises(self) -> GuidanceConfig:
         if self.residual_xy_full_mps < self.residual_xy_still_mps:
             raise ValueError(f"residual_xy_full_mps ({self.residual_xy_full_mps}) must be at least "
                              f"residual_xy_still_mps ({self.residual_xy_still_mps})")  # fmt: skip
+        if self.residual_xy_turn_full_mps < self.residual_xy_turn_still_mps:
+            raise ValueError(f"residual_xy_turn_full_mps ({self.residual_xy_turn_full_mps}) must be at least "
+                             f"residual_xy_turn_still_mps ({self.residual_xy_turn_still_mps})")  # fmt: skip
         if self.residual_z_still_gain != 1 and self.residual_xy_full_mps <= 0:
             raise ValueError("residual_z_still_gain needs the still-pad gate: set residual_xy_still_mps and "
                              "residual_xy_full_mps")  # fmt: skip

@@ -9,12 +9,14 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
   observation already holds: the measured pad position and the pad-velocity estimate, and
   ``f`` (per axis: :func:`residual_xy_fraction` in x and y, :func:`residual_z_fraction` in z;
   1 unless the guidance constants say otherwise) keeps the horizontal residual off over a still
-  pad, sets its scale, and can soften the height residual there. Action 0 flies the guidance
-  law; the agent learns the correction. The law's settle rule (:func:`settle_hold`) applies last,
-  to the sum, with the observation's drone velocity.
+  pad, sets its scale, and can soften the height residual there; the turn gate
+  (:func:`residual_xy_turn_fraction`, off unless set) also keeps it off while the pad runs
+  straight. Action 0 flies the guidance law; the agent learns the correction. The law's settle
+  rule (:func:`settle_hold`) applies last, to the sum, with the observation's drone velocity.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
-actions through :func:`action_target`.
+actions through :func:`action_target`; with the turn gate on, each keeps a :class:`PadTurnMemory`
+per batch and passes its ``update`` once per policy step.
 """
 
 from __future__ import annotations
@@ -125,6 +127,51 @@ def _grown(base_m: float, per_speed_s: float, speed_mps: np.ndarray, floor_mps: 
     return base_m + per_speed_s * np.maximum(0.0, speed_mps - floor_mps)
 
 
+def pad_velocity(raw_obs: np.ndarray) -> np.ndarray:
+    """(n, 3) [m/s, world] the pad-velocity estimate the observation's components (n, 15) hold."""
+    raw2 = np.atleast_2d(raw_obs)
+    return raw2[:, _PAD_REL_VEL] + raw2[:, _VEL]
+
+
+class PadTurnMemory:
+    """The turn gate's state: how much each pad's estimated horizontal velocity changed lately.
+
+    Keeps the last ``window_steps`` policy steps' pad-velocity estimates of a batch. Whoever maps
+    actions with the turn gate on keeps one per batch, calls :meth:`reset` where an episode starts
+    and :meth:`update` once per policy step, before :func:`action_target`.
+    """
+
+    def __init__(self, window_steps: int) -> None:
+        self.window_steps = max(1, int(window_steps))
+        self._past_xy: np.ndarray | None = None  # (window_steps, n, 2) [m/s], newest first
+
+    @classmethod
+    def for_law(cls, guidance: GuidanceConfig, policy_hz: float) -> PadTurnMemory | None:
+        """The memory ``guidance``'s turn gate needs at ``policy_hz``; None when the gate is off."""
+        if guidance.residual_xy_turn_window_s <= 0:
+            return None
+        return cls(round(guidance.residual_xy_turn_window_s * policy_hz))
+
+    def reset(self, mask: np.ndarray, raw_obs: np.ndarray) -> None:
+        """Forget the past of the rows in ``mask`` (n,): their pad has not turned yet."""
+        now = pad_velocity(raw_obs)[:, :2]
+        if self._past_xy is None or self._past_xy.shape[1] != len(now):
+            self._past_xy = np.repeat(now[None], self.window_steps, axis=0)
+        self._past_xy[:, mask] = now[mask][None]
+
+    def update(self, raw_obs: np.ndarray) -> np.ndarray:
+        """(n,) [m/s] the largest change of the pad's horizontal velocity estimate from any of the
+        last ``window_steps`` steps to now; then remember now. A batch it has not seen starts still."""
+        now = pad_velocity(raw_obs)[:, :2]
+        if self._past_xy is None or self._past_xy.shape[1] != len(now):
+            self.reset(np.ones(len(now), bool), raw_obs)
+        assert self._past_xy is not None
+        change_mps = np.linalg.norm(self._past_xy - now[None], axis=2).max(axis=0)
+        self._past_xy = np.roll(self._past_xy, 1, axis=0)
+        self._past_xy[0] = now
+        return change_mps
+
+
 def action_target(
     pos_m: np.ndarray,
     action: np.ndarray,
@@ -132,6 +179,7 @@ def action_target(
     mode: str = "offset",
     raw_obs: np.ndarray | None = None,
     guidance: GuidanceConfig | None = None,
+    pad_turn_mps: np.ndarray | None = None,
 ) -> np.ndarray:
     """PID target positions for ``action``.
 
@@ -143,6 +191,8 @@ def action_target(
         mode: ``offset`` or ``residual`` (module docstring).
         raw_obs: (n, 15) or (15,) the observation's components in SI units; ``residual`` only.
         guidance: the guidance law's constants; ``residual`` only.
+        pad_turn_mps: (n,) [m/s] :meth:`PadTurnMemory.update` of this step; ``residual`` with the
+            turn gate on only.
 
     Returns:
         (n, 3) or (3,) [m, world] target positions.
@@ -156,11 +206,15 @@ def action_target(
         raise ValueError("the residual action mode needs the raw observation and the guidance constants")
     pos2, raw2 = np.atleast_2d(pos_m), np.atleast_2d(raw_obs)
     pad_pos = pos2 + raw2[:, _PAD_REL_POS]
-    pad_vel = raw2[:, _PAD_REL_VEL] + raw2[:, _VEL]
+    pad_vel = pad_velocity(raw2)
     base = guidance_target(pos2, pad_pos, pad_vel, guidance)
     pad_speed_mps = np.linalg.norm(pad_vel[:, :2], axis=1)
     fraction = np.empty_like(base)
     fraction[:, :2] = residual_xy_fraction(pad_speed_mps, guidance)[:, None]
+    if guidance.residual_xy_turn_window_s > 0:
+        if pad_turn_mps is None:
+            raise ValueError("the turn gate needs the pad's velocity change (a PadTurnMemory's update)")
+        fraction[:, :2] *= residual_xy_turn_fraction(np.reshape(pad_turn_mps, -1), guidance)[:, None]
     fraction[:, 2] = residual_z_fraction(pad_speed_mps, guidance)
     target = settle_hold(base + fraction * np.atleast_2d(offset), pos2, raw2[:, _VEL], pad_pos, pad_vel, guidance)
     return target.reshape(np.shape(pos_m))
@@ -174,6 +228,22 @@ def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) ->
     ``residual_xy_gain`` everywhere.
     """
     return guidance.residual_xy_gain * _moving(pad_speed_mps, guidance)
+
+
+def residual_xy_turn_fraction(pad_turn_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
+    """Turn gate (n,) in [0, 1] on the x and y residual, from each pad's velocity change (n,) [m/s].
+
+    0 at or below ``residual_xy_turn_still_mps``, 1 from ``residual_xy_turn_full_mps`` on, linear
+    between; 1 everywhere with the gate off (``residual_xy_turn_window_s`` 0). Measured, round 14
+    (100 episodes, seed 2000, the bundled network with a 1 s window, 0.1-0.2 m/s): CHASE 1.33 ->
+    0.89 cm, LMPL 1.36 -> 1.39 cm; with no x and y residual at all LMPL lands 1.70 cm.
+    """
+    if guidance.residual_xy_turn_window_s <= 0:
+        return np.ones_like(pad_turn_mps, dtype=float)
+    still, full = guidance.residual_xy_turn_still_mps, guidance.residual_xy_turn_full_mps
+    if full == still:
+        return (pad_turn_mps > still).astype(float)
+    return np.clip((pad_turn_mps - still) / (full - still), 0.0, 1.0)
 
 
 def residual_z_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
@@ -196,6 +266,14 @@ def _moving(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
     return np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
 
 
-def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig) -> np.ndarray:
+def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig,
+                      pad_turn_mps: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """:func:`action_target` with the action contract of ``env`` (its scale, mode and guidance)."""
-    return action_target(pos_m, action, env.action_scale_m, env.action_mode, raw_obs, env.guidance)
+    return action_target(pos_m, action, env.action_scale_m, env.action_mode, raw_obs, env.guidance, pad_turn_mps)
+
+
+def env_turn_memory(env: EnvConfig) -> PadTurnMemory | None:
+    """The :class:`PadTurnMemory` ``env``'s action contract needs; None without the turn gate."""
+    if env.action_mode != "residual":
+        return None
+    return PadTurnMemory.for_law(env.guidance, env.policy_hz)

@@ -11,7 +11,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from tornadodrone.env.action import env_action_target
+from tornadodrone.env.action import env_action_target, env_turn_memory
 from tornadodrone.env.observation import OBS_DIM, measure, normalise
 from tornadodrone.env.render import SceneFrame, SceneRenderer, quat_to_rot
 from tornadodrone.env.reward import landing_reward, pad_distance
@@ -96,6 +96,7 @@ class TornadoLandingEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (OBS_DIM,), np.float32)
         self._prev_d = np.zeros(1)
+        self._turns = env_turn_memory(self.cfg)  # the turn gate's memory, if the action contract has one
         self._renderer = None
         self._window = None
         self._trail: list[np.ndarray] = []
@@ -111,6 +112,8 @@ class TornadoLandingEnv(gym.Env):
         self._prev_d = pad_distance(self.world)
         self._trail = [self.world.pos[0].copy()]
         obs = self._obs()
+        if self._turns is not None:
+            self._turns.reset(np.ones(1, bool), self._meas.raw_obs)
         if self.render_mode == "human":
             self.render()
         return obs, {"episode_seed": int(episode_seed[0])}
@@ -118,7 +121,8 @@ class TornadoLandingEnv(gym.Env):
     def step(self, action):
         w = self.world
         a = np.asarray(action, dtype=np.float64).reshape(1, 3)
-        w.step(env_action_target(self._meas.drone_pos, a, self._meas.raw_obs, self.cfg))  # from the measurement
+        turn = None if self._turns is None else self._turns.update(self._meas.raw_obs)
+        w.step(env_action_target(self._meas.drone_pos, a, self._meas.raw_obs, self.cfg, turn))  # from the measurement
         reward = float(landing_reward(w, self._prev_d, self.cfg.reward, a)[0])
         self._prev_d = pad_distance(w)
         terminated = bool(w.done[0])

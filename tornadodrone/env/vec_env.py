@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from tornadodrone.env.action import env_action_target
+from tornadodrone.env.action import env_action_target, env_turn_memory
 from tornadodrone.env.landing_env import episode_info
 from tornadodrone.env.observation import OBS_DIM, measure, normalise
 from tornadodrone.env.reward import landing_reward, pad_distance
@@ -36,6 +36,7 @@ class TornadoVecEnv(VecEnv):
         )
         self._actions = np.zeros((n_envs, 3))
         self._prev_d = np.zeros(n_envs)
+        self._turns = env_turn_memory(cfg)  # the turn gate's memory, if the action contract has one
 
     def _obs(self) -> np.ndarray:
         self._meas = measure(self.world, self.cfg.realism)
@@ -52,7 +53,10 @@ class TornadoVecEnv(VecEnv):
         self._reset_seeds()
         self._prev_d = pad_distance(self.world)
         self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self._obs()
+        obs = self._obs()
+        if self._turns is not None:
+            self._turns.reset(np.ones(self.num_envs, bool), self._meas.raw_obs)
+        return obs
 
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
         if seed is not None:
@@ -64,7 +68,8 @@ class TornadoVecEnv(VecEnv):
 
     def step_wait(self):
         w = self.world
-        w.step(env_action_target(self._meas.drone_pos, self._actions, self._meas.raw_obs, self.cfg))
+        turn = None if self._turns is None else self._turns.update(self._meas.raw_obs)
+        w.step(env_action_target(self._meas.drone_pos, self._actions, self._meas.raw_obs, self.cfg, turn))
         rewards = landing_reward(w, self._prev_d, self.cfg.reward, self._actions)
         terminated = w.done.copy()
         truncated = (w.step_k >= self.cfg.max_policy_steps) & ~terminated
@@ -78,6 +83,8 @@ class TornadoVecEnv(VecEnv):
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i])
             w.reset(mask=dones)
             obs = self._obs()
+            if self._turns is not None:
+                self._turns.reset(dones, self._meas.raw_obs)
         self._prev_d = pad_distance(w)
         return obs, rewards, dones, infos
 

@@ -34,7 +34,7 @@ import numpy as np
 import yaml
 from pydantic import ValidationError
 
-from tornadodrone.env.action import action_target
+from tornadodrone.env.action import PadTurnMemory, action_target
 from tornadodrone.env.observation import OBS_DIM, OBS_LAYOUT, Measurement, normalise
 from tornadodrone.policy.actor import MlpActor, PolicyError
 from tornadodrone.profiles import ActionMode, GuidanceConfig, ObservationConfig, Profile
@@ -127,6 +127,7 @@ class Agent:
         self.action_scale_m, self.policy_hz = float(action_scale_m), int(policy_hz)
         self.observation, self.observation_layout = observation, observation_layout
         self.action_mode, self.guidance = action_mode, guidance or GuidanceConfig()
+        self._turns: PadTurnMemory | None = None  # the turn gate's memory, made for the current guidance
 
     @classmethod
     def from_actor(cls, actor: MlpActor, source: str = "<actor>") -> Agent:
@@ -186,8 +187,13 @@ class Agent:
         return self.actor.act(obs)
 
     def action_target(self, pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray) -> np.ndarray:
-        """PID targets (n, 3) or (3,) [m, world] for ``action``, in this agent's action mode."""
-        return action_target(pos_m, action, self.action_scale_m, self.action_mode, raw_obs, self.guidance)
+        """PID targets (n, 3) or (3,) [m, world] for ``action``, in this agent's action mode.
+
+        Call it once per policy step: with the law's turn gate on it also steps the gate's memory.
+        """
+        memory = self._turn_memory()
+        turn = None if memory is None else memory.update(raw_obs)
+        return action_target(pos_m, action, self.action_scale_m, self.action_mode, raw_obs, self.guidance, turn)
 
     def target(self, pos_m: np.ndarray, raw_obs: np.ndarray) -> np.ndarray:
         """PID targets (n, 3) or (3,) [m, world] from the measured position and the raw observation."""
@@ -195,7 +201,19 @@ class Agent:
 
     # ------------------------------------------------------------------ Controller protocol
     def reset(self, mask: np.ndarray, m: Measurement) -> None:
-        """Nothing to reset: the actor has no memory."""
+        """Start the episodes in ``mask`` (n,): the turn gate forgets their pads' past (the actor has no memory)."""
+        memory = self._turn_memory()
+        if memory is not None:
+            memory.reset(mask, m.raw_obs)
+
+    def _turn_memory(self) -> PadTurnMemory | None:
+        """The turn gate's memory for the current guidance (which a tune may swap); None when off."""
+        if self.action_mode != "residual":
+            return None
+        wanted = PadTurnMemory.for_law(self.guidance, self.policy_hz)
+        if wanted is None or self._turns is None or self._turns.window_steps != wanted.window_steps:
+            self._turns = wanted
+        return self._turns
 
     def targets(self, m: Measurement, active: np.ndarray | None = None) -> np.ndarray:
         return self.target(m.drone_pos, m.raw_obs)
