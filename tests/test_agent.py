@@ -9,7 +9,7 @@ from conftest import V1_POLICY
 from typer.testing import CliRunner
 
 from tornadodrone.cli import app
-from tornadodrone.env.action import action_target
+from tornadodrone.env.action import PadTurnMemory, action_target
 from tornadodrone.env.observation import measure, normalise
 from tornadodrone.env.world import World
 from tornadodrone.evaluation.runner import run_scenario
@@ -55,7 +55,10 @@ def test_agent_targets_are_the_one_action_mapping(policy):
     world.reset(seeds=np.arange(4, dtype=np.uint64))
     m = measure(world, prof.env.realism)
     action = agent.actor.act(normalise(m.raw_obs, agent.observation))
-    expected = action_target(m.drone_pos, action, agent.action_scale_m, agent.action_mode, m.raw_obs, agent.guidance)
+    memory = PadTurnMemory.for_law(agent.guidance, agent.policy_hz) if agent.action_mode == "residual" else None
+    turn = None if memory is None else memory.update(m.raw_obs)  # the bundled law's turn gate: its own memory
+    expected = action_target(m.drone_pos, action, agent.action_scale_m, agent.action_mode, m.raw_obs, agent.guidance,
+                             turn)  # fmt: skip
     np.testing.assert_array_equal(agent.targets(m), expected)
     if policy == "v1":  # the paper's offset mode
         np.testing.assert_array_equal(agent.targets(m), m.drone_pos + 0.25 * action)

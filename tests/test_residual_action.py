@@ -433,6 +433,10 @@ def test_the_turn_memory_reports_the_pads_velocity_change_within_its_window_and_
     np.testing.assert_allclose(memory.update(_raw_with_pad_velocity(np.array([[0.0, 0.2], [-0.3, 0.0]]))),
                                [0.0, 0.6])  # fmt: skip
     np.testing.assert_allclose(PadTurnMemory(2).update(_raw_with_pad_velocity(np.ones((5, 2)))), np.zeros(5))
+    lost = PadTurnMemory(2)  # a lost sample neither turns the pad nor poisons the window after it
+    lost.update(_raw_with_pad_velocity(straight))
+    assert np.array_equal(lost.update(_raw_with_pad_velocity(np.full((2, 2), np.nan))), [0.0, 0.0])
+    np.testing.assert_allclose(lost.update(_raw_with_pad_velocity(turned)), [0.6, 0.0])
     assert PadTurnMemory.for_law(GuidanceConfig(), 30) is None
     assert PadTurnMemory.for_law(GuidanceConfig(residual_xy_turn_window_s=1.0), 30).window_steps == 30
 

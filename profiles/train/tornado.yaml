@@ -26,7 +26,9 @@
 # 27.0 min of training and 6.3 min of tuning; round 12's grid adds the growing step cap, the push and the
 # height residual's scale over a still pad, 81 settings; round 13's the settle over a still pad and the
 # 0.1-0.15 m/s still-pad gate, at most 99 settings: 7-10 min per seed with two at a time and
-# OPENBLAS_NUM_THREADS=1).
+# OPENBLAS_NUM_THREADS=1; round 14's a third stage, the turn gate with the step cap (now also 0.8 s)
+# and the push, and its rule prefers, among tied successes, the law closer than the baseline on more
+# scenarios: at most 145 settings, 13-15 min per seed two at a time).
 name: tornado
 seed: 1
 env:

@@ -161,12 +161,14 @@ class PadTurnMemory:
 
     def update(self, raw_obs: np.ndarray) -> np.ndarray:
         """(n,) [m/s] the largest change of the pad's horizontal velocity estimate from any of the
-        last ``window_steps`` steps to now; then remember now. A batch it has not seen starts still."""
+        last ``window_steps`` steps to now; then remember now. A batch it has not seen starts still;
+        a non-finite estimate (a lost mocap sample) counts as no change, then and while remembered."""
         now = pad_velocity(raw_obs)[:, :2]
         if self._past_xy is None or self._past_xy.shape[1] != len(now):
             self.reset(np.ones(len(now), bool), raw_obs)
         assert self._past_xy is not None
-        change_mps = np.linalg.norm(self._past_xy - now[None], axis=2).max(axis=0)
+        change = np.linalg.norm(self._past_xy - now[None], axis=2)
+        change_mps = np.where(np.isfinite(change), change, 0.0).max(axis=0)  # a lost sample is no turn
         self._past_xy = np.roll(self._past_xy, 1, axis=0)
         self._past_xy[0] = now
         return change_mps
