@@ -28,7 +28,7 @@
 # 0.1-0.15 m/s still-pad gate, at most 99 settings: 7-10 min per seed with two at a time and
 # OPENBLAS_NUM_THREADS=1; round 14's a third stage, the turn gate with the step cap (now also 0.8 s)
 # and the push, and its rule prefers, among tied successes, the law closer than the baseline on more
-# scenarios: at most 145 settings, 13-15 min per seed two at a time).
+# scenarios: at most 145 settings, 13-16 min per seed two at a time).
 name: tornado
 seed: 1
 env:
