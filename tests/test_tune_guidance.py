@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -88,7 +89,8 @@ def test_the_staged_search_holds_the_actors_scales_then_flies_each_stage_on_the_
     assert len(stage3) == 12 and stage3[0] == stage2[5]  # 11 more on the second stage's choice
     assert {g.residual_xy_turn_window_s for g in stage3} == {0.0, 1.0}
     assert all(g.residual_xy_gain == stage2[5].residual_xy_gain for g in stage3)
-    assert len(candidates(trained, DEFAULT_GRID)) == 5833  # --full-grid: the trained law and 5832
+    # --full-grid: the trained law and every combination (counted, not built: 5832 validations take 40 s)
+    assert math.prod(len(v) for v in DEFAULT_GRID.values()) == 5832
     assert stage_grids(DEFAULT_GRID, (), trained) == [DEFAULT_GRID]
     # a field the grid leaves out keeps the actor's own value
     grown = trained.model_copy(update={"descend_radius_speed_s": 1.0, "descend_radius_speed_above_mps": 0.5})
