@@ -242,10 +242,7 @@ def residual_xy_turn_fraction(pad_turn_mps: np.ndarray, guidance: GuidanceConfig
     """
     if guidance.residual_xy_turn_window_s <= 0:
         return np.ones_like(pad_turn_mps, dtype=float)
-    still, full = guidance.residual_xy_turn_still_mps, guidance.residual_xy_turn_full_mps
-    if full == still:
-        return (pad_turn_mps > still).astype(float)
-    return np.clip((pad_turn_mps - still) / (full - still), 0.0, 1.0)
+    return _ramp(pad_turn_mps, guidance.residual_xy_turn_still_mps, guidance.residual_xy_turn_full_mps)
 
 
 def residual_z_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
@@ -260,12 +257,16 @@ def residual_z_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> 
 
 def _moving(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
     """(n,) in [0, 1]: how far ``pad_speed_mps`` is through the residual's still-to-full gate (1 if unset)."""
-    still, full = guidance.residual_xy_still_mps, guidance.residual_xy_full_mps
-    if full <= 0:
+    if guidance.residual_xy_full_mps <= 0:
         return np.ones_like(pad_speed_mps, dtype=float)
+    return _ramp(pad_speed_mps, guidance.residual_xy_still_mps, guidance.residual_xy_full_mps)
+
+
+def _ramp(value: np.ndarray, still: float, full: float) -> np.ndarray:
+    """(n,) in [0, 1]: 0 at or below ``still``, 1 from ``full`` on, linear between (a step if they are equal)."""
     if full == still:
-        return (pad_speed_mps > still).astype(float)
-    return np.clip((pad_speed_mps - still) / (full - still), 0.0, 1.0)
+        return (value > still).astype(float)
+    return np.clip((value - still) / (full - still), 0.0, 1.0)
 
 
 def env_action_target(pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray, env: EnvConfig,
