@@ -25,10 +25,10 @@ from results_table import TABLE_SCENARIOS  # noqa: E402
 
 from tornadodrone.ekf import EkfPidBaseline  # noqa: E402
 from tornadodrone.errors import BadInputError  # noqa: E402
-from tornadodrone.evaluation.runner import run_scenario  # noqa: E402
+from tornadodrone.evaluation.runner import ScenarioResult, run_scenario  # noqa: E402
 from tornadodrone.policy import Agent  # noqa: E402
 from tornadodrone.policy.train import EVAL_SEED  # noqa: E402
-from tornadodrone.profiles import load_profile, resolve_profile  # noqa: E402
+from tornadodrone.profiles import Profile, load_profile, resolve_profile  # noqa: E402
 
 REPORTED_SEED = 1
 T = TypeVar("T")
@@ -41,14 +41,28 @@ def score(path: Path, episodes: int, seed: int) -> tuple[float, float, dict[str,
 
 def score_agent(agent: Agent, episodes: int, seed: int) -> tuple[float, float, dict[str, tuple[float, float]]]:
     """:func:`score` of a loaded agent (its guidance as it is now)."""
+    per = _per_scenario(lambda prof: run_scenario(agent.fit(prof), lambda n, dt: agent, episodes, seed))
+    return *means(per), per
+
+
+def score_baseline(episodes: int, seed: int) -> dict[str, tuple[float, float]]:
+    """Per table scenario (success, offset cm) of the EKF + PID baseline, with the scenario's own tuning."""
+    return _per_scenario(lambda prof: run_scenario(prof, lambda n, dt: EkfPidBaseline(n, dt, prof.baseline),
+                                                   episodes, seed))  # fmt: skip
+
+
+def means(per: dict[str, tuple[float, float]]) -> tuple[float, float]:
+    """(mean success, mean offset cm over the scenarios that landed) of a per-scenario score."""
+    return float(np.mean([v[0] for v in per.values()])), float(np.nanmean([v[1] for v in per.values()]))
+
+
+def _per_scenario(run: Callable[[Profile], ScenarioResult]) -> dict[str, tuple[float, float]]:
+    """``run`` on every table scenario's profile -> per scenario name (success, mean offset cm)."""
     per = {}
     for name in TABLE_SCENARIOS:
-        prof = agent.fit(load_profile(resolve_profile(name, "scenarios")))
-        s = run_scenario(prof, lambda n, dt: agent, episodes, seed).summary
-        per[prof.name] = (s["success_rate"], s["precision_cm"]["mean"])
-    success = float(np.mean([v[0] for v in per.values()]))
-    offset = float(np.nanmean([v[1] for v in per.values()]))
-    return success, offset, per
+        result = run(load_profile(resolve_profile(name, "scenarios")))
+        per[result.name] = (result.summary["success_rate"], result.summary["precision_cm"]["mean"])
+    return per
 
 
 def score_line(label: str, success: float, offset: float, per: dict[str, tuple[float, float]]) -> str:
@@ -67,16 +81,6 @@ def choose(results: list[tuple[float, float, T]], episodes: int, tie_episodes: i
     top = max(r[0] for r in results)
     tied = [r for r in results if r[0] >= top - tol]
     return min(tied, key=lambda r: (-closer(r[2]) if closer else 0, r[1]))
-
-
-def score_baseline(episodes: int, seed: int) -> dict[str, tuple[float, float]]:
-    """Per table scenario (success, offset cm) of the EKF + PID baseline, with the scenario's own tuning."""
-    per = {}
-    for name in TABLE_SCENARIOS:
-        prof = load_profile(resolve_profile(name, "scenarios"))
-        s = run_scenario(prof, lambda n, dt, p=prof: EkfPidBaseline(n, dt, p.baseline), episodes, seed).summary
-        per[prof.name] = (s["success_rate"], s["precision_cm"]["mean"])
-    return per
 
 
 def closer_count(per: dict[str, tuple[float, float]], baseline: dict[str, tuple[float, float]]) -> int:

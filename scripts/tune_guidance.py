@@ -31,8 +31,6 @@ import sys
 from pathlib import Path
 from typing import NamedTuple
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from pydantic import ValidationError  # noqa: E402
@@ -40,6 +38,7 @@ from select_actor import (  # noqa: E402
     REPORTED_SEED,
     choose,
     closer_count,
+    means,
     score_agent,
     score_baseline,
     score_line,
@@ -170,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         closer = None
         if not args.mean_only:
             baseline = score_baseline(args.episodes, args.seed)
-            print(score_line("baseline", *_means(baseline), baseline), flush=True)
+            print(score_line("baseline", *means(baseline), baseline), flush=True)
             closer = lambda f: closer_count(f.per, baseline)  # noqa: E731
         results: list[tuple[float, float, Flown]] = []
 
@@ -180,9 +179,10 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 agent.guidance = g
                 success, offset, per = score_agent(agent, args.episodes, args.seed)
-                wins = "" if closer is None else f" [closer than the baseline on {closer(Flown(g, per))}]"
+                flown = Flown(g, per)
+                wins = "" if closer is None else f" [closer than the baseline on {closer(flown)}]"
                 print(score_line(describe(g, base), success, offset, per) + wins, flush=True)
-                results.append((success, offset, Flown(g, per)))
+                results.append((success, offset, flown))
 
         fly(candidates(base, first))
         for stage in later:
@@ -200,10 +200,6 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.episodes} episodes per scenario, seed {args.seed}; {len(results)} settings flown) "
           f"-> {args.out}")  # fmt: skip
     return 0
-
-
-def _means(per: dict[str, tuple[float, float]]) -> tuple[float, float]:
-    return float(np.mean([v[0] for v in per.values()])), float(np.nanmean([v[1] for v in per.values()]))
 
 
 if __name__ == "__main__":
