@@ -6,7 +6,7 @@ env:
   controller: dsl          # onboard controller: dsl (gym-pybullet-drones' DSLPIDControl) | crazyflie-pid (the firmware's PID)
   # physics_hz:            # unset: the controller's rate, dsl 240 Hz (gym-pybullet-drones' cf2x), crazyflie-pid 1000 Hz
   #                        # (the stabilizer tick; a pinned rate for crazyflie-pid must be a multiple of 500, >= 1000)
-  # motor_tau_s:           # rotor-speed lag [s]; unset: dsl 0 (instant rotors), crazyflie-pid 0.03 (drone-models cf2x_L250)
+  # motor_tau_s:           # rotor-speed lag [s]; unset: dsl 0 (instant rotors), crazyflie-pid 0.13 (drone-models cf2x fit)
   policy_hz: 30            # agent decision rate; 8 physics steps per action at 240 Hz, 33 or 34 at 1000 Hz. Flight uses the same.
   episode_s: 20.0          # the paper's episode cap
   action_scale_m: 0.1      # paper eq. 5: target = position + 0.1 * action

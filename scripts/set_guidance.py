@@ -8,7 +8,7 @@ the training profile; entries written before round 11 have only ``trained_with``
 before the change). The ``profile`` metadata (the
 profile that trained it) is left as it was. For example the fast-pad descend radius
 (``descend_radius_speed_s=4 descend_radius_speed_above_mps=0.5``), which acts only on pads faster
-than any in the bundled agent's training (its measured trade is in the README, "The agent").
+than any in the bundled agent's training (its measured trade is in CHANGELOG.md).
 Bad input: one line on stderr, exit 2.
 """
 

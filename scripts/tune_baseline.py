@@ -1,6 +1,6 @@
 """Grid-tune the EKF + PID baseline for one controller: `python scripts/tune_baseline.py [--controller crazyflie-pid]`.
 
-The way the README describes the baseline's tuning: a grid over ``lookahead_s``,
+The way docs/controllers.md describes the baseline's tuning: a grid over ``lookahead_s``,
 ``descend_radius_m``, ``descend_step_m`` and the radius's growth with pad speed (``--radius-speed``,
 ``descend_radius_speed_s:descend_radius_speed_above_mps`` pairs to try; default ``0:0`` only, the
 fixed radius of the first two rounds) and where the radius is measured from

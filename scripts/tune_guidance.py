@@ -1,6 +1,6 @@
 """Tune a trained residual actor's guidance law on a selection seed: `python scripts/tune_guidance.py ACTOR OUT`.
 
-The last step of the bundled agent's recipe (README, "The agent"). The network is kept; the
+The last step of the bundled agent's recipe (docs/agent.md). The network is kept; the
 constants of the law its residual is added to are chosen by grid: every combination of
 ``--grid FIELD=V1,V2,...`` (repeatable; a field given once replaces the default grid's entry for
 it; one value fixes it), plus the actor's own guidance, flies every scenario of the results table

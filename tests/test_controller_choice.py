@@ -51,7 +51,7 @@ def _fly(controller: str, offset=(0.0, 0.0, 0.0), speed_mps=None, mass_scale=1.0
 def test_controller_picks_its_rate_and_lag_unless_pinned():
     assert (EnvConfig().physics_hz, EnvConfig().motor_tau_s) == (240, 0.0)
     cf = EnvConfig(controller="crazyflie-pid")
-    assert (cf.physics_hz, cf.motor_tau_s) == (1000, 0.03)
+    assert (cf.physics_hz, cf.motor_tau_s) == (1000, 0.13)
     spl = load_profile(resolve_profile("spl", "scenarios"))
     assert (spl.env.controller, spl.env.physics_hz) == ("crazyflie-pid", 1000)
     dsl = with_controller(spl, "dsl")
@@ -92,10 +92,10 @@ def test_crazyflie_pid_x_step():
 
 
 def test_crazyflie_pid_descent_overshoots():
-    t, d, st = _fly("crazyflie-pid", offset=(0.0, 0.0, -0.5))
+    t, d, st = _fly("crazyflie-pid", offset=(0.0, 0.0, -0.5), seconds=8.0)
     assert (st == 0).all()
     assert -0.65 < d[:, 2].min() < -0.52  # overshoots the 0.5 m descent (the DSL PID does not)
-    assert abs(d[-1, 2] + 0.5) < 0.02
+    assert abs(d[-1, 2] + 0.5) < 0.02  # the slow z integral (ki 0.5) takes ~8 s to undo the overshoot
     _, d_dsl, _ = _fly("dsl", offset=(0.0, 0.0, -0.5))
     assert d_dsl[:, 2].min() > -0.52
 

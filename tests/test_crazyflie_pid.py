@@ -45,7 +45,7 @@ def test_default_constants_are_the_cited_firmware_values():
         "rate_kp_rp": 250, "rate_ki_rp": 500, "rate_kd_rp": 2.5, "rate_ilimit_rp": 33.3,
         "rate_kp_yaw": 120, "rate_ki_yaw": 16.7, "rate_kd_yaw": 0, "rate_ilimit_yaw": 166.7,
         "att_filt_on": 0, "rate_filt_on": 0, "posvel_filt_on": 1, "yaw_max_delta_deg": 0,
-        "thrust_max_n": 0.1125, "thrust_min_n": 0.02, "idle_thrust": 0, "kf": cf.KF_N_PER_RPM2,
+        "thrust_max_n": 0.12, "thrust_min_n": 0.0128, "idle_thrust": 0, "kf": cf.KF_N_PER_RPM2,
     }  # fmt: skip
     for name, value in expected.items():
         assert getattr(P, name) == pytest.approx(value), name
@@ -149,10 +149,10 @@ def test_power_distribution_and_motor_mapping():
     assert cp.power_distribution(36000.0, 0.0, 0.0, 100.0) == (36100.0, 35900.0, 36100.0, 35900.0)
     for cmd in (12000.0, 36000.0, 65535.0):
         thrust = cp.rotor_thrust_n(cp.motor_pwm(cmd, P), P)
-        assert thrust == pytest.approx(cmd / 65535 * 0.1125, abs=2e-5)  # battery-compensated: linear
-    assert cp.motor_pwm(11000.0, P) == 0.0  # below THRUST_MIN (0.02 N): motor off
+        assert thrust == pytest.approx(cmd / 65535 * 0.12, abs=2e-5)  # battery-compensated: linear
+    assert cp.motor_pwm(6000.0, P) == 0.0  # below THRUST_MIN (0.0128 N): motor off
     rpm = cp.motors_rpm(36000.0, 30000.0, 11000.0, 65535.0, P)
-    assert rpm[0] == pytest.approx(math.sqrt(36000 / 65535 * 0.1125 / cf.KF_N_PER_RPM2), rel=1e-3)
+    assert rpm[0] == pytest.approx(math.sqrt(36000 / 65535 * 0.12 / cf.KF_N_PER_RPM2), rel=1e-3)
     for k, cmd in enumerate((36000.0, 30000.0, 11000.0, 65535.0)):  # the uncapped shortcut = the full chain
         full = math.sqrt(cp.rotor_thrust_n(cp.motor_pwm(cmd, P), P) / cf.KF_N_PER_RPM2)
         assert rpm[k] == pytest.approx(full, rel=1e-4, abs=1e-9)

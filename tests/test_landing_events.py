@@ -21,7 +21,7 @@ def _rules(cut_motors: bool = True) -> records.ContactParams:
 
 def _events(status=Status.FLYING) -> tuple[records.Events, records.Motors]:
     z = np.zeros
-    ev = records.Events(np.array([status], np.int8), z(1, np.int8), z(1), z((1, 3)), z((1, 3)), z(1), z(1), z(1))
+    ev = records.Events(np.array([status], np.int8), z(1, np.int8), z(1), z((1, 3)), z((1, 3)), z(1), z(1), z(1), z(1))
     return ev, records.Motors(z((1, 4)), np.ones(1, np.bool_))
 
 
@@ -71,8 +71,8 @@ def test_flying_crashes(kwargs, crash):
     "kwargs, status, crash",
     [
         ({"on_top": True}, Status.LANDED, Crash.NONE),
-        ({"on_top": False, "w": 0.0125 + 0.005}, Status.LANDED, Crash.NONE),  # a bounce under 1 cm
-        ({"on_top": False, "w": 0.0125 + 0.011}, Status.CRASHED, Crash.SLID_OFF),  # lifted off: the unified rule
+        ({"on_top": False, "w": 0.0125 + 0.025}, Status.LANDED, Crash.NONE),  # a bounce under 3 cm
+        ({"on_top": False, "w": 0.0125 + 0.031}, Status.CRASHED, Crash.SLID_OFF),  # lifted off: the unified rule
         ({"on_top": True, "u": 0.26}, Status.CRASHED, Crash.SLID_OFF),
         ({"floor": True}, Status.CRASHED, Crash.FLOOR),
         ({"side": True}, Status.CRASHED, Crash.PAD_SIDE),

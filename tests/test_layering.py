@@ -11,7 +11,7 @@ PACKAGE = Path(tornadodrone.__file__).parent
 # Floors, top first: a module may import from its own floor or below, never above.
 FLOORS = [
     {"cli", "bench", "__main__", "gym_envs", "progress"},
-    {"policy", "evaluation", "ekf", "link", "report", "sweep"},
+    {"policy", "evaluation", "ekf", "link", "report", "sweep", "calibration"},
     {"env", "profiles", "errors", "runfolder", "outdir", "paths"},
 ]
 FLOOR = {unit: k for k, units in enumerate(FLOORS) for unit in units}

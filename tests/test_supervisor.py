@@ -1,4 +1,4 @@
-"""The flight supervisor as a pure function: one test per row of the README's safety table."""
+"""The flight supervisor as a pure function: one test per row of the safety table (docs/flight.md)."""
 
 import math
 

@@ -33,22 +33,29 @@ def _median_rate(run, count: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def bench_cfg(controller: str = "dsl") -> EnvConfig:
-    """:data:`BENCH_CFG` flying ``controller`` at its own physics rate and rotor lag, impeller at 8500 rpm."""
+def bench_cfg(controller: str = "dsl", realism: str | None = None) -> EnvConfig:
+    """:data:`BENCH_CFG` flying ``controller`` at its own physics rate and rotor lag, impeller at 8500 rpm.
+
+    ``realism``: a named realism (``ideal``, ``calibrated``) instead of the default (none).
+    """
     env = BENCH_CFG.model_dump(exclude_unset=True)
     env["controller"] = controller
+    if realism is not None:
+        env["realism"] = realism
     env.setdefault("wind", {})["impeller"] = {"rpm": 8500.0}
     return EnvConfig.model_validate(env)
 
 
-def world_rate(n: int, policy_steps: int, repeats: int = 5, world_cls=World, controller: str = "dsl") -> float:
+def world_rate(
+    n: int, policy_steps: int, repeats: int = 5, world_cls=World, controller: str = "dsl", realism: str | None = None
+) -> float:
     """Physics drone-steps/s of ``world_cls`` with ``controller`` in the loop (n drones).
 
     Each policy step is ``physics_hz / policy_hz`` physics steps on average (8 at dsl's 240 Hz /
     30 Hz, 33.3 at crazyflie-pid's 1000 Hz), so the policy drone-steps/s are this divided by
     that ratio (:func:`run_all` reports both).
     """
-    cfg = bench_cfg(controller)
+    cfg = bench_cfg(controller, realism)
     world = world_cls(cfg, n=n, seed=0)
     world.reset()
     target = world.pos.copy()
@@ -62,6 +69,31 @@ def world_rate(n: int, policy_steps: int, repeats: int = 5, world_cls=World, con
     if hasattr(world, "close"):
         world.close()
     return rate
+
+
+def realism_rates(n: int = 4096, policy_steps: int = 6, rounds: int = 5) -> dict[str, float]:
+    """Policy drone-steps/s of crazyflie-pid worlds with the ``ideal`` and the ``calibrated`` realism.
+
+    The two are timed in alternation, ``rounds`` times each, so that both see the same machine;
+    the figures are medians, and ``ratio`` is calibrated over ideal.
+    """
+    rates: dict[str, list[float]] = {"ideal": [], "calibrated": []}
+    worlds = {}
+    for name in rates:
+        cfg = bench_cfg("crazyflie-pid", name)
+        w = World(cfg, n=n, seed=0)
+        w.reset()
+        w.step(w.pos.copy())  # compile / warm up
+        worlds[name] = (w, w.pos.copy())
+    for _ in range(rounds):
+        for name, (w, target) in worlds.items():
+            t0 = time.perf_counter()
+            for _ in range(policy_steps):
+                w.step(target)
+            rates[name].append(n * policy_steps / (time.perf_counter() - t0))
+    out = {k: statistics.median(v) for k, v in rates.items()}
+    out["ratio"] = out["calibrated"] / out["ideal"]
+    return out
 
 
 def vecenv_rate(n_envs: int, steps: int, repeats: int = 5) -> float:
@@ -95,6 +127,11 @@ def run_all(quick: bool = False) -> list[BenchResult]:
             rate = world_rate(n, steps, controller=controller)
             results.append(BenchResult(name, n, rate, f"physics drone-steps/s ({cfg.physics_hz} Hz)"))
             results.append(BenchResult(name, n, rate / ratio, unit))
+    real = realism_rates(4096, max(2, int(6 * scale)))
+    unit = "policy drone-steps/s (crazyflie-pid, 30 Hz over 1000 Hz)"
+    results.append(BenchResult("realism ideal", 4096, real["ideal"], unit))
+    results.append(BenchResult("realism calibrated", 4096, real["calibrated"], unit))
+    results.append(BenchResult("realism calibrated/ideal", 4096, real["ratio"], "ratio (same run)"))
     rate = world_rate(1, max(2, int(60 * scale)), 3, BulletWorld)
     results.append(BenchResult("pybullet world + PID", 1, rate, "physics drone-steps/s"))
     results.append(BenchResult("pybullet world + PID", 1, rate / BENCH_SUBSTEPS, policy))

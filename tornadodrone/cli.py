@@ -220,7 +220,7 @@ ForceOpt = Annotated[
 ControllerOpt = Annotated[
     str | None,
     typer.Option(help="Onboard controller: dsl | crazyflie-pid (default: the profile's). Its physics rate and rotor "
-                 "lag come with it (dsl 240 Hz, no lag; crazyflie-pid 1000 Hz, 0.03 s) unless the profile pins them."),
+                 "lag come with it (dsl 240 Hz, no lag; crazyflie-pid 1000 Hz, 0.13 s) unless the profile pins them."),
 ]  # fmt: skip
 
 
@@ -389,6 +389,87 @@ def evaluate(
         "eval", profiles, lambda prof: (lambda n, dt: agent),
         out, episodes, seed, {"policy": str(policy), "physics": physics}, make_world, force, workers,
     )  # fmt: skip
+
+
+def _is_calibration_entry(entry: Path) -> bool:
+    return entry.name in ("run.json", "comparison.csv", "comparison.md", "flights.csv", "overlay.png", "realism.yaml",
+                          "fit_history.csv")  # fmt: skip
+
+
+@app.command()
+def calibrate(
+    flights: Annotated[
+        list[Path], typer.Argument(help="Flight logs in the NanoBench layout (.csv, .csv.gz), or folders of them.")
+    ],
+    realism: Annotated[
+        str, typer.Option(help="The realism to compare (a name in profiles/realism/, or a .yaml of its fields); "
+                               "with --fit, where the fit starts.")
+    ] = "calibrated",
+    fit: Annotated[bool, typer.Option(help="Fit the error terms to the flights and write realism.yaml.")] = False,
+    repeats: Annotated[int, typer.Option(help="Simulated replays per flight, 1-64 (each its own seed).")] = 4,
+    seed: Annotated[int, typer.Option(help=f"Seed of the replays, 0-{SEED_MAX}.")] = 0,
+    out: OutOpt = None,
+    force: Annotated[bool, typer.Option(help="Write into an existing calibration folder, replacing its files.")] = (
+        False
+    ),
+) -> None:
+    """Replay real flights in the world and compare them, figure by figure; --fit fits the realism to them.
+
+    Every flight's logged setpoints are flown from the real drone's state just after take-off. The
+    table gives medians over flights of tracking error, jitter, onboard estimate against Vicon, battery
+    and the landing (touchdown and rest offsets from the held setpoint), real against simulated.
+    """
+    import yaml
+
+    from tornadodrone.calibration import fit as calib
+    from tornadodrone.calibration.outputs import write_outputs
+    from tornadodrone.profiles import RealismConfig, expand_realism
+
+    _check_range("--repeats", repeats, 1, 64)
+    _check_range("--seed", seed, 0, SEED_MAX)
+    if realism.endswith((".yaml", ".yml")):
+        fields = read_yaml_file(realism, "realism")
+        if not isinstance(fields, dict):
+            _fail(f"{realism}: a realism file is a mapping of env.realism fields")
+    else:
+        fields = realism
+    try:
+        start = RealismConfig.model_validate(expand_realism(fields))
+    except (ValueError, yaml.YAMLError) as exc:
+        _fail(f"--realism {realism}: {str(exc).splitlines()[-1] if str(exc) else exc}")
+    out = out or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
+    prepare_output_folder(out, force, stale=_is_calibration_entry)
+    with _status("reading the flights ..."):
+        loaded = calib.load_flights(flights)
+    console.print(f"{len(loaded)} flights: {', '.join(f.name for f in loaded)}")
+    result = None
+    if fit:
+        from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
+
+        columns = (TextColumn("fitting"), BarColumn(), TextColumn("{task.completed}/{task.total} replays"),
+                   TextColumn("{task.fields[info]}"), TimeElapsedColumn())  # fmt: skip
+        with make_progress(console, *columns, quiet=_QUIET["on"]) as bar:
+            task = bar.add_task("fitting", total=1, info="")
+            result = calib.fit(loaded, start, repeats=repeats, seed=seed,
+                               on_progress=lambda d, t, w: bar.update(task, total=t, completed=d, info=w))  # fmt: skip
+        comparison = result.comparison
+    else:
+        with _status(f"replaying {len(loaded)} flights x {repeats} ..."):
+            comparison = calib.compare(loaded, start, repeats=repeats, seed=seed)
+    run = {"command": "calibrate", "flights": [str(p) for p in flights], "flight_names": [f.name for f in loaded],
+           "realism": comparison.realism.model_dump(mode="json"), "seed": seed, "repeats": repeats, "fit": fit,
+           "version": tornadodrone.__version__}  # fmt: skip
+    write_outputs(out, comparison, {f.name: f.log for f in loaded}, run, result)
+    table = Table(title=f"real against simulated (realism {comparison.realism.name})  ->  {out}")
+    for col in ("figure", "unit", "real", "sim", "sim/real", "real mean 95% CI"):
+        table.add_column(col, justify="left" if col in ("figure", "unit") else "right")
+    for _, r in comparison.table.iterrows():
+        lo, hi = r["real mean 95% CI low"], r["real mean 95% CI high"]
+        ci = f"{lo:.2f}-{hi:.2f}" if lo == lo else ""
+        table.add_row(r["figure"], r["unit"], f"{r['real']:.3g}", f"{r['sim']:.3g}", f"{r['sim/real']:.2f}", ci)
+    console.print(table)
+    if result is not None:
+        console.print(f"fitted realism: {out / 'realism.yaml'}")
 
 
 @app.command()

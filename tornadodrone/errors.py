@@ -10,7 +10,7 @@ from enum import IntEnum
 
 
 class ExitCode(IntEnum):
-    """Exit codes of ``tornado`` (documented in the README; a flight's codes are its outcome)."""
+    """Exit codes of ``tornado`` (tabled in docs/cli.md; a flight's codes are its outcome)."""
 
     OK = 0  # success; for a flight: touched down on the pad
     FLIGHT_ENDED = 1  # a flight ended without landing on the pad (time limit)
@@ -38,3 +38,7 @@ class TornadoError(Exception):
 
 class BadInputError(TornadoError, ValueError):
     """A file, folder, option or value given by the user is wrong (exit 2)."""
+
+
+class MissingExtraError(BadInputError):
+    """An optional dependency (a pip extra) is not installed (exit 2); the message names the install command."""

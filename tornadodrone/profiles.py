@@ -18,7 +18,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, field_validator, model_validator
 
 from tornadodrone.errors import BadInputError
 
@@ -257,6 +257,38 @@ class RealismConfig(_Strict):
         0.0, ge=0, le=1, description="lag of the onboard velocity estimate: first order on the true velocity (s)"
     )
     velocity_noise_mps: float = Field(0.0, ge=0, le=1, description="sigma of noise on the onboard velocity (m/s)")
+    # The drone's own imperfections (tornadodrone.env.onboard): all off is the ideal drone.
+    name: str = Field("ideal", max_length=64, description="what this realism is called in run.json and reports")
+    onboard_estimator: bool = Field(
+        False, description="the onboard controller flies on the onboard Kalman estimate, not on the true state"
+    )
+    mocap_latency_s: float = Field(
+        0.0, ge=0, le=MAX_DELAY_S, description=f"mocap frame to onboard estimator, 0-{MAX_DELAY_S:g} s"
+    )
+    mocap_bias_m: float = Field(0.0, ge=0, le=0.1, description="sigma of the per-episode mocap origin bias (m)")
+    mocap_dropout: float = Field(0.0, ge=0, lt=1, description="probability that a mocap frame is lost")
+    acc_noise_mps2: float = Field(0.0, ge=0, le=10, description="sigma of accelerometer noise per predict (m/s^2)")
+    acc_bias_mps2: float = Field(0.0, ge=0, le=1, description="sigma of the per-episode accelerometer bias (m/s^2)")
+    thrust_tilt_deg: float = Field(
+        0.0, ge=0, le=10, description="sigma of the thrust axis' per-episode tilt about body x and y (deg)"
+    )
+    rotor_spread: float = Field(0.0, ge=0, le=0.3, description="sigma of each rotor's per-episode thrust factor")
+    force_noise_n: float = Field(0.0, ge=0, le=0.1, description="std of the coloured force disturbance per axis (N)")
+    torque_noise_nm: float = Field(
+        0.0, ge=0, le=1e-3, description="std of the coloured torque disturbance per axis (N m)"
+    )
+    disturbance_tau_s: float = Field(0.2, gt=0, le=10, description="correlation time of the disturbance (s)")
+    payload_kg: float = Field(
+        0.0, ge=0, le=0.03, description="mass carried beyond the bare cf2x's 27 g: markers, decks (kg)"
+    )
+    battery_sag_v: float = Field(0.0, ge=0, le=2, description="battery voltage drop at hover load (V)")
+    battery_discharge_vps: float = Field(
+        0.0, ge=0, le=0.1, description="open-circuit voltage lost per second of hover-load flight (V/s)"
+    )
+    restitution: float = Field(0.0, ge=0, lt=1, description="share of the normal speed a touchdown bounces back")
+    motor_cut_delay_s: float = Field(
+        0.0, ge=0, le=1, description="touchdown cuts the motors this long after first contact (s)"
+    )
 
     @model_validator(mode="after")
     def _delay_length(self) -> RealismConfig:
@@ -308,22 +340,22 @@ class GuidanceConfig(_Strict):
     pad at most ``settle_still_below_mps`` fast and above ``final_height_m``, hold the height while
     the drone moves faster than that relative to the pad, so it crosses to a still pad at the
     height it started and comes down once slow (:func:`tornadodrone.env.action.settle_hold`;
-    round 13. The still speed is 0.1 m/s because the observation's pad velocity, mocap
+    the still speed is 0.1 m/s because the observation's pad velocity, mocap
     differences through a 50 ms low-pass, wanders past 0.05 m/s over a still pad). The defaults
-    are the baseline's first crazyflie-pid tuning (round 2; the scenarios' ``baseline.crazyflie_pid``
-    holds the round-6 one).
+    are a plain law for the firmware PID, not a tuned one (the scenarios' ``baseline.crazyflie_pid``
+    holds the baseline's tuned constants).
 
     The ``residual_*`` fields shape the residual, not the law: its x and y parts are scaled by 0 at or
     below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to
-    ``residual_xy_gain`` at ``residual_xy_full_mps`` (measured, round 5: the bundled network's
-    horizontal residual costs 1 cm on a still pad and is what lands the moving ones; round 7: at
+    ``residual_xy_gain`` at ``residual_xy_full_mps`` (measured on the bundled network: its
+    horizontal residual costs 1 cm on a still pad and is what lands the moving ones; at
     half its trained scale it lands the bundled network's chases at 1.79 cm instead of 2.57, 200
     episodes, seed 7). Its z part is scaled by ``residual_z_still_gain`` at or below the same still
-    speed, rising linearly to 1 at the full speed (round 12: the bundled network's height residual
+    speed, rising linearly to 1 at the full speed (measured: the bundled network's height residual
     hurries a still pad down). The defaults (0, 0, 1, 1) keep the full scale at every speed, as
     files before them had.
 
-    The turn gate (``residual_xy_turn_*``, round 14; off by default and in older files) scales the x
+    The turn gate (``residual_xy_turn_*``; off by default and in older files) scales the x
     and y residual once more, by how much the pad's estimated horizontal velocity changed within the
     last ``residual_xy_turn_window_s``: 0 at or below ``residual_xy_turn_still_mps``, 1 from
     ``residual_xy_turn_full_mps`` on. On a straight run the law's constant-velocity prediction is
@@ -382,11 +414,12 @@ class GuidanceConfig(_Strict):
 
 
 # Each controller's physics rate and rotor lag when a profile leaves them unset. The DSL PID runs
-# at gym-pybullet-drones' cf2x rate with today's instant rotors; the firmware PID at its stabilizer's
-# 1 kHz tick (stabilizer_types.h RATE_MAIN_LOOP) with the rotor lag of utiasDSL/drone-models
-# (drone_models/data/params.toml, cf2x_L250 thrust_tau = 0.03 s; see the README, "Motor lag").
+# at gym-pybullet-drones' cf2x rate with instant rotors; the firmware PID at its stabilizer's 1 kHz
+# tick (stabilizer_types.h RATE_MAIN_LOOP) with a 0.13 s rotor lag: utiasDSL/drone-models fits
+# 0.12-0.145 s for the cf2x (drone_models/data/params.toml), and replays of real flights
+# (`tornado calibrate`) track height best near it (docs/world.md, "Motor lag").
 CONTROLLER_PHYSICS_HZ = {"dsl": 240, "crazyflie-pid": 1000}
-CONTROLLER_MOTOR_TAU_S = {"dsl": 0.0, "crazyflie-pid": 0.03}
+CONTROLLER_MOTOR_TAU_S = {"dsl": 0.0, "crazyflie-pid": 0.13}
 _CONTROLLER_RATES_TEXT = ", ".join(f"{k} {v} Hz" for k, v in CONTROLLER_PHYSICS_HZ.items())
 
 
@@ -425,7 +458,16 @@ class EnvConfig(_Strict):
     landing: LandingConfig = LandingConfig()
     observation: ObservationConfig = ObservationConfig()
     reward: RewardConfig = RewardConfig()
-    realism: RealismConfig = RealismConfig()
+    realism: RealismConfig = Field(
+        RealismConfig(),
+        description="a realism's name (profiles/realism/: ideal, calibrated), or its fields; "
+        "'base: NAME' starts the fields from that realism",
+    )
+
+    @field_validator("realism", mode="before")
+    @classmethod
+    def _named_realism(cls, value: Any) -> Any:
+        return expand_realism(value)
 
     @model_validator(mode="after")
     def _rates(self) -> EnvConfig:
@@ -820,6 +862,36 @@ SCENARIOS = ("spl", "lmpl", "cmpl", "ctl", "spl-wd-4500", "spl-wd-8500", "lmpl-w
 PROFILE_KINDS = ("scenarios", "train", "flight")
 
 ProfilePath = Path | Traversable  # a file on disk, or one shipped inside the package
+
+
+def realism_names() -> list[str]:
+    """The named realisms shipped in ``profiles/realism/``."""
+    folder = bundled_profiles() / "realism"
+    return sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".yaml"))
+
+
+def expand_realism(value: Any) -> Any:
+    """A realism given by name (``"calibrated"``) or as ``{base: NAME, ...fields}``: its full field mapping.
+
+    Anything else is returned as it is, for the model to validate.
+    """
+    base, extra = None, {}
+    if isinstance(value, str):
+        base = value
+    elif isinstance(value, dict) and "base" in value:
+        extra = {k: v for k, v in value.items() if k != "base"}
+        base = value["base"]
+        if not isinstance(base, str):
+            raise ValueError(f"base: a realism's name, got {type(base).__name__}")
+    else:
+        return value
+    known = realism_names()
+    if base not in known:
+        raise ValueError(f"no such realism {base!r} (known: {', '.join(known)})")
+    fields = parse_yaml_text((bundled_profiles() / "realism" / f"{base}.yaml").read_text(), f"realism/{base}.yaml")
+    if not isinstance(fields, dict):
+        raise ValueError(f"realism/{base}.yaml: not a mapping")
+    return {"name": base, **fields, **extra}
 
 
 def bundled_profiles() -> Traversable:

@@ -42,6 +42,7 @@ EPISODE_COLUMNS: dict[str, str] = {
     "outcome": "success, crash or timeout",
     "crash": "what crashed (a Crash name, lower case), empty unless outcome is crash",
     "touchdown_offset_cm": "[cm] horizontal distance from the pad centre at touchdown; empty if none",
+    "rest_offset_cm": "[cm] the same once at rest, at the end of a successful landing's dwell; empty if none",
     "touchdown_speed_mps": "[m/s] drone-vs-pad speed at touchdown",
     "touchdown_vz_mps": "[m/s] drone-vs-pad vertical velocity at touchdown",
     "touchdown_tilt_deg": "[deg] drone tilt at touchdown",
@@ -51,6 +52,8 @@ EPISODE_COLUMNS: dict[str, str] = {
     "wind_fraction": "[1] fraction of active steps with wind force above metrics.WIND_THRESHOLD_N",
 }
 TEXT_COLUMNS = ("outcome", "crash")
+# Columns a run folder written before they existed may lack: read as empty.
+OPTIONAL_COLUMNS = ("rest_offset_cm",)
 OUTCOMES = ("success", "crash", "timeout")
 
 # traces.npz: key -> (shape, dtype, unit). T: recorded policy steps; n: episodes.
@@ -72,6 +75,7 @@ RUN_FIELDS: dict[str, str] = {
     "kind": "eval, baseline or fly",
     "controller": "name of the controller that ran (agent, ekf-pid, ...)",
     "controller_config": "what the controller flew with (the agent: action scale, policy rate, observation)",
+    "realism": "the realism flown (a name of profiles/realism/), or one per scenario: {name: realism}",
     "scenarios": "scenario names, in run order; each has the folder <name lower case>",
     "episodes": "episode count per scenario: {name: n}",
     "seed": "the evaluation seed actually used",
@@ -228,6 +232,14 @@ class RunFolder:
     def controller(self) -> str:
         return str(self.meta.get("controller") or "controller")
 
+    @property
+    def realism(self) -> str:
+        """The realism flown, as text ('' when run.json predates the field)."""
+        value = self.meta.get("realism")
+        if isinstance(value, dict):
+            return ", ".join(f"{k} {v}" for k, v in value.items())
+        return "" if value is None else str(value)
+
 
 def _ends_with_newline(path: Path) -> bool:
     with open(path, "rb") as f:
@@ -248,6 +260,9 @@ def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
         raise RunFolderError(f"{path}: not a readable CSV ({str(exc).splitlines()[0]})") from None
     if len(df) and not _ends_with_newline(path):  # the writer ends every row with one; a cut row reads as NaN
         raise RunFolderError(f"{path}: truncated (the last row has no line end)")
+    for c in OPTIONAL_COLUMNS:
+        if c not in df.columns:
+            df.insert(list(EPISODE_COLUMNS).index(c), c, np.nan)
     missing = [c for c in EPISODE_COLUMNS if c not in df.columns]
     if missing:
         raise RunFolderError(f"{path}: missing columns {', '.join(missing)}")

@@ -4,7 +4,7 @@
 name: LMPL-WD-8500
 seed: 0
 env:
-  controller: crazyflie-pid  # the firmware PID a real flight uses, at 1 kHz with the 0.03 s rotor lag; --controller dsl: 240 Hz, no lag
+  controller: crazyflie-pid  # the firmware PID a real flight uses, at 1 kHz with the 0.13 s rotor lag; --controller dsl: 240 Hz, no lag
   episode_s: 20.0
   pad:
     motions: [linear]
@@ -17,17 +17,7 @@ env:
     max_tilt_deg: 30.0
     dwell_s: 0.5
     crash_tilt_deg: 60.0
-  realism:                 # the sim-to-real gaps, on by default in every scenario
-    mocap_noise_m: 0.001   # sigma of Vicon position noise
-    latency_s: 0.01        # observation latency
-    mass_rand: 0.1         # mass within +-10 %
-    motor_rand: 0.05       # kf, km within +-5 %
-    latency_model: delay   # a true delay: the measurement of latency_s ago (nearest physics step)
-    command_latency_s: 0.005   # radio: setpoints reach the onboard controller 5 ms late (stated estimate)
-    pad_velocity: mocap    # pad velocity from mocap: finite differences + 50 ms low-pass, as flown
-    pad_velocity_tau_s: 0.05
-    velocity_tau_s: 0.01   # onboard velocity estimate lags ~ one Kalman predict period (100 Hz)
-    velocity_noise_mps: 0.01   # ... and carries 1 cm/s noise (stated estimate)
+  realism: calibrated      # the drone as real flights show it (profiles/realism/); 'ideal' for the ideal drone
 evaluation:
   episodes: 100
   seed: 1

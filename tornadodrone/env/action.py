@@ -100,7 +100,7 @@ def settle_hold(target_m: np.ndarray, drone_pos_m: np.ndarray, drone_vel_mps: np
     approach's speed into the touchdown. (Held in the final push too, or over a moving pad, a gusty
     wind or a moving pad would keep it from ever landing. Held only down to ``approach_height_m``
     instead, so the drone still comes down to it while crossing, it lands a still pad farther off
-    than without the rule: round 13, the baseline, SPL 0.56 cm at 0.1 m/s against 0.38 off.)
+    than without the rule: the baseline on SPL, 0.56 cm at 0.1 m/s against 0.38 cm without it.)
 
     Args:
         target_m: (n, 3) [m, world] targets from the law (and a residual on top of it).
@@ -236,9 +236,11 @@ def residual_xy_turn_fraction(pad_turn_mps: np.ndarray, guidance: GuidanceConfig
     """Turn gate (n,) in [0, 1] on the x and y residual, from each pad's velocity change (n,) [m/s].
 
     0 at or below ``residual_xy_turn_still_mps``, 1 from ``residual_xy_turn_full_mps`` on, linear
-    between; 1 everywhere with the gate off (``residual_xy_turn_window_s`` 0). Measured, round 14
-    (100 episodes, seed 2000, the bundled network with a 1 s window, 0.1-0.2 m/s): CHASE 1.33 ->
-    0.89 cm, LMPL 1.36 -> 1.39 cm; with no x and y residual at all LMPL lands 1.70 cm.
+    between; 1 everywhere with the gate off (``residual_xy_turn_window_s`` 0). Why: the law's
+    lookahead is exact for a pad at constant velocity, so on a straight run the residual only adds
+    spread; it earns its keep after a turn. Measured on the bundled network (100 episodes, seed
+    2000, a 1 s window, 0.1-0.2 m/s): CHASE 1.33 -> 0.89 cm, LMPL 1.36 -> 1.39 cm; with no x and
+    y residual at all LMPL lands 1.70 cm.
     """
     if guidance.residual_xy_turn_window_s <= 0:
         return np.ones_like(pad_turn_mps, dtype=float)

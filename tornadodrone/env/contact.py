@@ -6,16 +6,20 @@
 contacts PyBullet reports, through :func:`update_events_batch`. The rules, in the order applied
 within one physics step:
 
-1. touchdown: first contact with the pad top while FLYING records ``td_*``, cuts the motors
-   (``cut_motors``) and is LANDED, or CRASHED/HARD_LANDING when the drone-vs-pad speed or tilt
-   exceeds the limits;
+1. touchdown: first contact with the pad top while FLYING records ``td_*`` and is LANDED, or
+   CRASHED/HARD_LANDING when the drone-vs-pad speed or tilt exceeds the limits; with
+   ``cut_motors`` it cuts the motors, at once or ``cut_delay_s`` later (a flight cuts them when
+   mocap has seen the touchdown, so the motors push on meanwhile);
 2. a FLYING or LANDED drone against a side of the pad block: CRASHED/PAD_SIDE;
 3. a FLYING or LANDED drone touching the floor: CRASHED/FLOOR;
 4. FLYING: tilt beyond ``crash_tilt`` is CRASHED/TILT, outside the arena CRASHED/ARENA;
 5. LANDED: off the top's square, or out of contact and more than ``lift_off_m`` above it
    (bounced or lifted off: the dwell needs the drone on the pad), is CRASHED/SLID_OFF;
    otherwise the dwell grows by dt (the touchdown step counts) and reaching ``land_dwell_s``
-   is SUCCESS.
+   is SUCCESS, which records the offset at rest (``rest_offset``).
+
+On the pad top a drone arriving faster than ``BOUNCE_MIN_MPS`` along the normal bounces back with
+``restitution`` of that speed; slower contact rests.
 
 Every crash cuts the motors when ``cut_motors`` is set.
 """
@@ -29,6 +33,9 @@ from numba import njit
 from tornadodrone.env.dynamics import quat_to_rot
 
 FLYING, LANDED, SUCCESS, CRASHED = 0, 1, 2, 3
+# Below this normal speed [m/s] a contact rests instead of bouncing: a resting drone gains g * dt
+# (1 cm/s at 1 kHz) towards the pad every tick, and that must not make it hop.
+BOUNCE_MIN_MPS = 0.1
 CRASH_NONE, CRASH_TILT, CRASH_FLOOR, CRASH_PAD_SIDE, CRASH_ARENA, CRASH_HARD_LANDING, CRASH_SLID_OFF = range(7)
 
 
@@ -76,7 +83,7 @@ def judge(
     touchdown = False
     if on_top and status == FLYING:
         touchdown = True
-        if C.cut_motors > 0.0:  # as the real flight does: touchdown cuts the motors
+        if C.cut_motors > 0.0 and C.cut_delay_s <= 0.0:  # touchdown cuts the motors at once
             motors_on = False
         if speed > C.land_max_speed_mps or math.acos(cos_pad) > C.land_max_tilt_rad:
             status, crash, motors_on = _crash(CRASH_HARD_LANDING, motors_on, C)
@@ -97,6 +104,8 @@ def judge(
             status, crash, motors_on = _crash(CRASH_SLID_OFF, motors_on, C)
         else:
             dwell_s += dt
+            if motors_on and C.cut_motors > 0.0 and dwell_s >= C.cut_delay_s:
+                motors_on = False  # the flight has seen the touchdown
             if dwell_s >= C.land_dwell_s:
                 status = SUCCESS
     return status, crash, dwell_s, motors_on, touchdown
@@ -113,6 +122,13 @@ def record_touchdown(i, ev, u, v, w, rvx, rvy, rvz, cos_pad, t_s):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def record_rest(i, ev, status_before, status_after, u, v):
+    """On the step a landing becomes SUCCESS, write drone ``i``'s offset at rest [m] into ``ev``."""
+    if status_after == SUCCESS and status_before != SUCCESS:
+        ev.rest_offset[i] = math.sqrt(u * u + v * v)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def update_events(i, ev, motors, on_top, pad_side, floor, u, v, w, below, cos_pad, rvx, rvy, rvz, up_cos,
                   px, py, pz, t_end_s, dt, C):  # fmt: skip
     """:func:`judge` drone ``i`` and write the outcome into ``ev`` and ``motors`` (``t_end_s``: time after the step)."""
@@ -123,6 +139,7 @@ def update_events(i, ev, motors, on_top, pad_side, floor, u, v, w, below, cos_pa
     )  # fmt: skip
     if touchdown:
         record_touchdown(i, ev, u, v, w, rvx, rvy, rvz, cos_pad, t_end_s)
+    record_rest(i, ev, ev.status[i], st, u, v)
     ev.status[i], ev.crash_code[i], ev.dwell_s[i], motors.on[i] = st, crash, dwell, on
 
 
@@ -160,8 +177,8 @@ def rot9(rot, i):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _pad_top(px, py, pz, vx, vy, vz, pvx, pvy, pvz, nx, ny, nz, pen, mu_g_dt):
-    """Rest on the pad top: project out by ``pen`` [m], drop the inward normal velocity, Coulomb slip."""
+def _pad_top(px, py, pz, vx, vy, vz, pvx, pvy, pvz, nx, ny, nz, pen, mu_g_dt, restitution):
+    """On the pad top: project out by ``pen`` [m], bounce or drop the inward normal velocity, Coulomb slip."""
     px += nx * pen
     py += ny * pen
     pz += nz * pen
@@ -169,7 +186,8 @@ def _pad_top(px, py, pz, vx, vy, vz, pvx, pvy, pvz, nx, ny, nz, pen, mu_g_dt):
     vn = rvx * nx + rvy * ny + rvz * nz
     arrive = (rvx, rvy, rvz)
     if vn < 0.0:
-        rvx, rvy, rvz = rvx - vn * nx, rvy - vn * ny, rvz - vn * nz
+        k = 1.0 + restitution if -vn > BOUNCE_MIN_MPS else 1.0
+        rvx, rvy, rvz = rvx - k * vn * nx, rvy - k * vn * ny, rvz - k * vn * nz
     # Coulomb friction with the pad slows the tangential slip by mu*g per second.
     slip = math.sqrt(rvx * rvx + rvy * rvy + rvz * rvz)
     if slip > 0.0:
@@ -227,7 +245,7 @@ def resolve_contact(px, py, pz, vx, vy, vz, wx, wy, wz, R, pad_pos, Rp, pad_vel,
     if abs(u) <= half and abs(v) <= half and w < below and w > -C.pad_height_m:
         on_top = True
         px, py, pz, vx, vy, vz, arrive = _pad_top(
-            px, py, pz, vx, vy, vz, pvx, pvy, pvz, Rp[2], Rp[5], Rp[8], below - w, mu_g_dt
+            px, py, pz, vx, vy, vz, pvx, pvy, pvz, Rp[2], Rp[5], Rp[8], below - w, mu_g_dt, C.restitution
         )
         rvx, rvy, rvz = arrive
         wx, wy, wz = 0.0, 0.0, 0.0

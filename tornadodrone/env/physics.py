@@ -19,7 +19,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tornadodrone.env import contact, controllers, delay, dynamics, records
+from tornadodrone.env import contact, controllers, delay, dynamics, onboard, records
 from tornadodrone.env.contact import (  # noqa: F401  (re-exported: the codes live in contact)
     CRASH_ARENA,
     CRASH_FLOOR,
@@ -94,13 +94,17 @@ def _advance(lo, hi, n_ticks, kind, LA, LP):
     cmd_rpm, motors_on = A.motors
     cs = A.ctrl
     pad_pos, pad_vel, pad_rot, jet_origin, jet_dir, jet_rpm = A.pad
-    ext_force, wind_force = A.wind
+    ext_force, ext_torque, wind_force = A.wind
     ev = A.events
     status, crash_code, dwell_s = ev.status, ev.crash_code, ev.dwell_s
     meas_ring, sp_ring, vel_alpha = A.delay
+    B = A.onboard
     radio_delay = sp_ring.shape[1] > 1  # decided once: without delays the kernel's loop is as before
-    ph, C, Pc = P
+    ph, C, OB, Pc = P
     dt = ph.dt_s
+    estimated = OB.estimator_on > 0.0  # the controller flies on the onboard estimate
+    tilted = OB.tilt_on > 0.0  # thrust-axis tilt and per-rotor spread
+    est = B.est
     for i in range(lo, hi):
         sensed = meas_ring.shape[1] > 1 or vel_alpha[i] < 1.0
         for _ in range(n_ticks[i]):
@@ -119,21 +123,39 @@ def _advance(lo, hi, n_ticks, kind, LA, LP):
             tx, ty, tz, tyaw = sp_pos[i, 0], sp_pos[i, 1], sp_pos[i, 2], sp_yaw[i]
             if radio_delay:
                 tx, ty, tz, tyaw = delay.setpoint(i, tick[i], tx, ty, tz, tyaw, sp_ring)
+            if estimated:
+                onboard.estimator_tick(i, tick[i], B, OB, px, py, pz, vx, vy, vz)
             if motors_on[i]:
-                c = controllers.command(
-                    kind, tick[i], Pc, cs, i, tx, ty, tz, tyaw,
-                    px, py, pz, vx, vy, vz, q, R, wx, wy, wz,
-                    cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3],
-                )  # fmt: skip
+                if estimated:
+                    c = controllers.command(
+                        kind, tick[i], Pc, cs, i, tx, ty, tz, tyaw,
+                        est[i, 0], est[i, 1], est[i, 2], est[i, 3], est[i, 4], est[i, 5], q, R, wx, wy, wz,
+                        cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3],
+                    )  # fmt: skip
+                else:
+                    c = controllers.command(
+                        kind, tick[i], Pc, cs, i, tx, ty, tz, tyaw,
+                        px, py, pz, vx, vy, vz, q, R, wx, wy, wz,
+                        cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3],
+                    )  # fmt: skip
                 cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3] = c
                 r0, r1, r2, r3 = _motor_lag(c, rpm[i, 0], rpm[i, 1], rpm[i, 2], rpm[i, 3], Pc.motor_lag)
             else:
                 r0, r1, r2, r3 = 0.0, 0.0, 0.0, 0.0
             rpm[i, 0], rpm[i, 1], rpm[i, 2], rpm[i, 3] = r0, r1, r2, r3
+            if tilted:  # each rotor's own thrust factor, as an equivalent rotor speed
+                g = B.rotor_gain
+                r0, r1, r2, r3 = r0 * g[i, 0], r1 * g[i, 1], r2 * g[i, 2], r3 * g[i, 3]
             thrust, tau_x, tau_y, tau_z = dynamics.rotor_wrench(
                 r0, r1, r2, r3, kf[i], km[i], px, py, pz, R, pad_p, Rp, C.pad_half_m, ph
             )
             dbx, dby, dbz = dynamics.body_drag(r0, r1, r2, r3, vx, vy, vz, R, ph)
+            if tilted:  # the thrust axis leans from body z: a tilt about body y pushes +x, about body x pushes -y
+                dbx += thrust * B.thrust_tilt[i, 1]
+                dby -= thrust * B.thrust_tilt[i, 0]
+            tau_x += ext_torque[i, 0]
+            tau_y += ext_torque[i, 1]
+            tau_z += ext_torque[i, 2]
             ext = (ext_force[i, 0], ext_force[i, 1], ext_force[i, 2])
             jet_o = (jet_origin[i, 0], jet_origin[i, 1], jet_origin[i, 2])
             jet_d = (jet_dir[i, 0], jet_dir[i, 1], jet_dir[i, 2])
@@ -165,6 +187,7 @@ def _advance(lo, hi, n_ticks, kind, LA, LP):
             )  # fmt: skip
             if touchdown:
                 contact.record_touchdown(i, ev, u, v, w, rvx, rvy, rvz, cos_pad, t_s[i] + dt)
+            contact.record_rest(i, ev, status[i], st, u, v)
             status[i], crash_code[i], dwell_s[i], motors_on[i] = st, crash, dwell, on
 
             pos[i, 0], pos[i, 1], pos[i, 2] = px, py, pz

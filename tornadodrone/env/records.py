@@ -18,6 +18,7 @@ from numba import njit
 from tornadodrone.env import controllers
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env.controllers import ControllerParams, ControllerState
+from tornadodrone.env.onboard import OnboardParams
 
 
 class DroneState(NamedTuple):
@@ -68,7 +69,8 @@ class PadArrays(NamedTuple):
 class WindArrays(NamedTuple):
     """External forces."""
 
-    ext_force: np.ndarray  # (n, 3) [N, world] training wind, held over a policy step (input)
+    ext_force: np.ndarray  # (n, 3) [N, world] training wind and disturbance, held over a policy step (input)
+    ext_torque: np.ndarray  # (n, 3) [N m, body] disturbance torque, held over a policy step (input)
     force: np.ndarray  # (n, 3) [N, world] total wind (ext + jet) of the last physics step (output)
 
 
@@ -83,6 +85,7 @@ class Events(NamedTuple):
     td_tilt: np.ndarray  # (n,) [rad] drone-vs-pad tilt at touchdown
     td_offset: np.ndarray  # (n,) [m] distance from the pad centre at touchdown, in the pad plane
     td_time: np.ndarray  # (n,) [s] episode time of touchdown
+    rest_offset: np.ndarray  # (n,) [m] distance from the pad centre once at rest (end of the dwell)
 
 
 class DelayLines(NamedTuple):
@@ -97,6 +100,19 @@ class DelayLines(NamedTuple):
     vel_alpha: np.ndarray  # (n,) per-tick gain of the onboard velocity estimate's first-order lag
 
 
+class Onboard(NamedTuple):
+    """The drone's own state and errors (:mod:`tornadodrone.env.onboard`); unused while its stages are off."""
+
+    est: np.ndarray  # (n, 6) [m, m/s, world] onboard position and velocity estimate
+    mocap_ring: np.ndarray  # (n, K, 3) [m, world] true positions, one per tick: the mocap frames in flight
+    vel_prev: np.ndarray  # (n, 3) [m/s, world] true velocity at the last estimator period (IMU synthesis)
+    acc_bias: np.ndarray  # (n, 3) [m/s^2] accelerometer bias
+    mocap_bias: np.ndarray  # (n, 3) [m] mocap origin bias
+    thrust_tilt: np.ndarray  # (n, 2) sine of the thrust axis' tilt about body x and y
+    rotor_gain: np.ndarray  # (n, 4) rotor-speed factor of each rotor's thrust spread
+    seed: np.ndarray  # (n,) uint64 episode seed: the kernel's noise streams
+
+
 class WorldArrays(NamedTuple):
     """Every array record the kernel touches."""
 
@@ -109,6 +125,7 @@ class WorldArrays(NamedTuple):
     wind: WindArrays
     events: Events
     delay: DelayLines
+    onboard: Onboard
 
 
 class PhysicsParams(NamedTuple):
@@ -148,6 +165,8 @@ class ContactParams(NamedTuple):
     land_dwell_s: float  # time on the pad after touchdown that makes a success
     lift_off_m: float  # a landed drone this far above the pad top has left it (a crash)
     cut_motors: float  # 1: touchdown and crashes cut the motors (the task); 0: they don't
+    cut_delay_s: float  # [s] touchdown cuts the motors this long after first contact (mocap detection)
+    restitution: float  # share of the normal speed a touchdown on the pad top bounces back with
 
 
 class WorldParams(NamedTuple):
@@ -155,6 +174,7 @@ class WorldParams(NamedTuple):
 
     phys: PhysicsParams
     contact: ContactParams
+    onboard: OnboardParams
     ctrl: ControllerParams
 
 
@@ -180,13 +200,15 @@ def contact_params(
     land_max_tilt_rad: float,
     land_dwell_s: float,
     cut_motors: bool = True,
-    lift_off_m: float = 0.01,
+    lift_off_m: float = 0.03,  # a bounce back up (restitution < 0.7 at the 1 m/s touchdown limit) stays landed
+    cut_delay_s: float = 0.0,
+    restitution: float = 0.0,
 ) -> ContactParams:
     """Contact geometry and landing rules from the task (angles in rad)."""
     return ContactParams(
         pad_half_m, pad_height_m, cf.COLLISION_RADIUS_M, cf.COLLISION_HEIGHT_M, friction_mu, *arena_m,
         math.cos(crash_tilt_rad), land_max_speed_mps, land_max_tilt_rad, land_dwell_s, lift_off_m,
-        float(cut_motors),
+        float(cut_motors), cut_delay_s, restitution,
     )  # fmt: skip
 
 
@@ -205,12 +227,15 @@ def arrays_from_leaves(L):
     """:class:`WorldArrays` from the :func:`leaves` of one (controller state between fixed parts)."""
     return WorldArrays(
         DroneState(*L[0:7]), Airframe(*L[7:10]), Setpoint(*L[10:12]), Motors(*L[12:14]),
-        controllers.state_from_leaves(L[14:-19]), PadArrays(*L[-19:-13]), WindArrays(*L[-13:-11]),
-        Events(*L[-11:-3]), DelayLines(*L[-3:]),
+        controllers.state_from_leaves(L[14:-29]), PadArrays(*L[-29:-23]), WindArrays(*L[-23:-20]),
+        Events(*L[-20:-11]), DelayLines(*L[-11:-8]), Onboard(*L[-8:]),
     )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
 def params_from_leaves(L):
     """:class:`WorldParams` from the :func:`leaves` of one."""
-    return WorldParams(PhysicsParams(*L[0:15]), ContactParams(*L[15:29]), controllers.params_from_leaves(L[29:]))
+    return WorldParams(
+        PhysicsParams(*L[0:15]), ContactParams(*L[15:31]), OnboardParams(*L[31:42]),
+        controllers.params_from_leaves(L[42:]),
+    )

@@ -12,7 +12,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from tornadodrone.env import contact, controllers, delay, estimation, physics, records, rng, wind
+from tornadodrone.env import contact, controllers, delay, estimation, onboard, physics, records, rng, wind
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env import pad as padlib
 from tornadodrone.profiles import EnvConfig
@@ -59,8 +59,8 @@ def rot_to_quat(R: np.ndarray) -> np.ndarray:
 # World attributes that :meth:`World.arrays` puts into the kernel's records.
 _RECORD_ATTRS = frozenset(
     "pos quat vel omega rpm t_s tick mass kf km target target_yaw rpm_cmd motors_on ctrl_state pad jet_origin "
-    "jet_dir jet_rpm ext_force wind_force status crash_code dwell_s td_pos td_rel_vel td_tilt td_offset td_time "
-    "delay_lines".split()
+    "jet_dir jet_rpm ext_force ext_torque wind_force status crash_code dwell_s td_pos td_rel_vel td_tilt td_offset "
+    "td_time rest_offset delay_lines onboard".split()
 )
 
 
@@ -110,6 +110,7 @@ class World:
         self.kf = np.full(n, cf.KF_N_PER_RPM2)
         self.km = np.full(n, cf.KM_NM_PER_RPM2)
         self.ext_force = z(n, 3)
+        self.ext_torque = z(n, 3)
         self.jet_origin, self.jet_dir = z(n, 3), z(n, 3)
         self.jet_rpm = z(n)
         self.status = np.zeros(n, dtype=np.int8)
@@ -118,6 +119,7 @@ class World:
         self.dwell_s, self.t_s = z(n), z(n)
         self.td_pos, self.td_rel_vel = z(n, 3), z(n, 3)
         self.td_tilt, self.td_offset, self.td_time = z(n), z(n), z(n)
+        self.rest_offset = z(n)
         self.wind_force = z(n, 3)
         self.pad = padlib.PadState(n)
         self.episode_seed = np.zeros(n, dtype=np.uint64)
@@ -134,6 +136,14 @@ class World:
         alpha = delay.vel_alpha(real.velocity_tau_s, self.dt_s)
         self.delay_lines = delay.make_lines(self.n, self.latency_ticks, self.command_latency_ticks, alpha)
         self.pad_vel_estimator = estimation.PadVelocityEstimator(self.n, real.pad_velocity_tau_s)
+        n = self.n
+        mocap_ticks = delay.ticks(real.mocap_latency_s, cfg.physics_hz) if real.onboard_estimator else 0
+        self.onboard = records.Onboard(
+            est=np.zeros((n, 6)), mocap_ring=np.zeros((n, mocap_ticks + 1, 3)), vel_prev=np.zeros((n, 3)),
+            acc_bias=np.zeros((n, 3)), mocap_bias=np.zeros((n, 3)), thrust_tilt=np.zeros((n, 2)),
+            rotor_gain=np.ones((n, 4)), seed=self.episode_seed,
+        )  # fmt: skip
+        self.disturbance = np.zeros((n, 6))  # [N, N m] the coloured force and torque disturbance
 
     def _make_params(self, cut_motors: bool) -> records.WorldParams:
         cfg = self.cfg
@@ -155,8 +165,11 @@ class World:
             land_max_tilt_rad=np.radians(land.max_tilt_deg),
             land_dwell_s=land.dwell_s,
             cut_motors=cut_motors,
+            cut_delay_s=cfg.realism.motor_cut_delay_s,
+            restitution=cfg.realism.restitution,
         )
-        return records.WorldParams(phys, touch, controllers.make_params(self.dt_s, cfg.motor_tau_s))
+        board = onboard.make_params(cfg.physics_hz, cfg.realism)
+        return records.WorldParams(phys, touch, board, controllers.make_params(self.dt_s, cfg.motor_tau_s))
 
     # ------------------------------------------------------------------ episodes
     def reset(self, mask: np.ndarray | None = None, seeds: np.ndarray | None = None) -> None:
@@ -190,19 +203,20 @@ class World:
         self.tick[idx] = 0
         self.rpm[idx] = cf.HOVER_RPM
         real = cfg.realism
-        self.mass[idx] = cf.MASS_KG * u(103, 1 - real.mass_rand, 1 + real.mass_rand)
+        self.mass[idx] = (cf.MASS_KG + real.payload_kg) * u(103, 1 - real.mass_rand, 1 + real.mass_rand)
         motor = u(104, 1 - real.motor_rand, 1 + real.motor_rand)
         self.kf[idx] = cf.KF_N_PER_RPM2 * motor
         self.km[idx] = cf.KM_NM_PER_RPM2 * motor
         self.status[idx] = Status.FLYING
         self.crash_code[idx] = Crash.NONE
         self.motors_on[idx] = True
-        for arr in (self.dwell_s, self.t_s, self.td_tilt, self.td_offset, self.td_time):
+        for arr in (self.dwell_s, self.t_s, self.td_tilt, self.td_offset, self.td_time, self.rest_offset):
             arr[idx] = 0.0
         self.td_pos[idx] = 0.0
         self.td_rel_vel[idx] = 0.0
         self.wind_force[idx] = 0.0
         self.ext_force[idx] = 0.0
+        self.ext_torque[idx] = 0.0
         self.step_k[idx] = 0
         self.windy[idx] = wind.draw_windy(seeds, cfg.wind.training)
         origin, direction = wind.impeller_geometry(cfg.wind.impeller)
@@ -212,6 +226,35 @@ class World:
         rpm = np.full(len(idx), imp.rpm) if imp.rpm_range is None else u(105, *imp.rpm_range)
         self.jet_rpm[idx] = np.where(u(106) < imp.episode_prob, rpm, 0.0)
         self._reset_sensing(idx)
+        self._reset_onboard(idx, seeds)
+
+    def place(
+        self, idx: np.ndarray, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
+        target: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        """Put drones ``idx`` (k,) into a given state, just after :meth:`reset` (a replay's start).
+
+        ``pos``, ``vel`` (k, 3) [m, m/s, world], ``quat`` (k, 4) scalar-last, ``omega`` (k, 3)
+        [rad/s, body], ``target`` (k, 3) [m] the first setpoint (default: ``pos``). The controllers
+        start afresh from this state, the delay rings and the onboard estimate hold it.
+        """
+        idx = np.asarray(idx)
+        self.pos[idx], self.vel[idx], self.quat[idx], self.omega[idx] = pos, vel, quat, omega
+        self.target[idx] = pos if target is None else target
+        controllers.reset_state(self.ctrl_state, idx)
+        self._reset_sensing(idx)
+        self._reset_onboard(idx, self.episode_seed[idx])
+
+    def _reset_onboard(self, idx: np.ndarray, seeds: np.ndarray) -> None:
+        """Drones ``idx`` start with a fresh airframe, an estimate at the true start and a disturbance draw."""
+        real, b = self.cfg.realism, self.onboard
+        for name, value in onboard.draw_episode(seeds, real).items():
+            getattr(b, name)[idx] = value
+        b.est[idx, :3] = self.pos[idx]
+        b.est[idx, 3:] = self.vel[idx]
+        b.mocap_ring[idx] = self.pos[idx, None, :]
+        b.vel_prev[idx] = self.vel[idx]
+        self.disturbance[idx] = onboard.stationary_disturbance(seeds, real)
 
     def _reset_sensing(self, idx: np.ndarray) -> None:
         """Rings of drones ``idx`` hold the start state and setpoint; pad-velocity estimates start over."""
@@ -250,15 +293,21 @@ class World:
             ctrl=self.ctrl_state,
             pad=records.PadArrays(self.pad.pos, self.pad.vel, self.pad.rot, self.jet_origin, self.jet_dir,
                                   self.jet_rpm),
-            wind=records.WindArrays(self.ext_force, self.wind_force),
+            wind=records.WindArrays(self.ext_force, self.ext_torque, self.wind_force),
             events=records.Events(self.status, self.crash_code, self.dwell_s, self.td_pos, self.td_rel_vel,
-                                  self.td_tilt, self.td_offset, self.td_time),
+                                  self.td_tilt, self.td_offset, self.td_time, self.rest_offset),
             delay=self.delay_lines,
+            onboard=self.onboard,
         )  # fmt: skip
 
     def _begin_policy_step(self) -> None:
         padlib.update_pad(self.pad, self.t_s, 1.0 / self.cfg.policy_hz, self.episode_seed, self.cfg.pad)
         self.ext_force[:] = wind.training_force(self.episode_seed, self.step_k, self.windy, self.cfg.wind.training)
+        real = self.cfg.realism
+        if real.force_noise_n > 0.0 or real.torque_noise_nm > 0.0:
+            onboard.disturbance_step(self.disturbance, self.episode_seed, self.step_k, 1.0 / self.cfg.policy_hz, real)
+            self.ext_force += self.disturbance[:, :3]
+            self.ext_torque[:] = self.disturbance[:, 3:]
 
     def step(self, target_pos: np.ndarray) -> None:
         """One policy step: the onboard controller (``controller_id``) flies the drones to ``target_pos`` (n, 3) [m]."""

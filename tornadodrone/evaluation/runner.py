@@ -124,6 +124,7 @@ def run_scenario(
             "outcome": outcome,
             "crash": Crash(int(world.crash_code[i])).name.lower() if outcome == "crash" else "",
             "touchdown_offset_cm": 100 * world.td_offset[i] if touched else np.nan,
+            "rest_offset_cm": 100 * world.rest_offset[i] if status == Status.SUCCESS else np.nan,
             "touchdown_speed_mps": float(np.linalg.norm(world.td_rel_vel[i])) if touched else np.nan,
             "touchdown_vz_mps": float(world.td_rel_vel[i, 2]) if touched else np.nan,
             "touchdown_tilt_deg": float(np.degrees(world.td_tilt[i])) if touched else np.nan,
@@ -138,7 +139,7 @@ def run_scenario(
     )
     summary = metrics.summarize(table, wind_rec)
     summary.update({"scenario": profile.name, "controller": ctrl.name, "controller_config": ctrl.describe(),
-                    "seed": seed, "policy_steps": steps})  # fmt: skip
+                    "realism": cfg.realism.name, "seed": seed, "policy_steps": steps})  # fmt: skip
     if hasattr(world, "close"):
         world.close()
     wall = time.perf_counter() - t0

@@ -55,6 +55,7 @@ def run_meta(kind: str, results: list[ScenarioResult], wall_s: float, extra: dic
         "kind": kind,
         "controller": results[0].summary["controller"] if results else None,
         "controller_config": _one_or_each({r.name: r.summary["controller_config"] for r in results}),
+        "realism": _one_or_each({r.name: r.summary.get("realism") for r in results}),
         "scenarios": [r.name for r in results],
         "episodes": {r.name: r.summary["episodes"] for r in results},
         "seed": _one_or_each({r.name: r.summary["seed"] for r in results}),

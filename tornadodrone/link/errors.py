@@ -6,7 +6,7 @@ from tornadodrone.errors import ExitCode, TornadoError
 
 
 class FlightError(TornadoError):
-    """A flight that did not fly; :attr:`exit_code` is the outcome (README, "Flying")."""
+    """A flight that did not fly; :attr:`exit_code` is the outcome (docs/flight.md)."""
 
     exit_code = ExitCode.CONNECT
 

@@ -101,7 +101,8 @@ def _episode_row(log: FlightLog, arr: dict[str, np.ndarray]) -> dict:
     dv = arr["drone_vel"][:, 0]
     return {
         "episode": 0, "seed": 0, "outcome": log.outcome, "crash": log.reason if log.outcome == "crash" else "",
-        "touchdown_offset_cm": td.get("offset_cm", np.nan), "touchdown_speed_mps": td.get("speed_mps", np.nan),
+        "touchdown_offset_cm": td.get("offset_cm", np.nan), "rest_offset_cm": td.get("rest_offset_cm", np.nan),
+        "touchdown_speed_mps": td.get("speed_mps", np.nan),
         "touchdown_vz_mps": td.get("vz_mps", np.nan), "touchdown_tilt_deg": td.get("tilt_deg", np.nan),
         "time_to_land_s": td.get("time_s", np.nan),
         "velocity_correlation": metrics.velocity_correlation(dv, arr["pad_vel"][:, 0]) if n else np.nan,

@@ -5,7 +5,7 @@ clock reads) and :class:`Limits` and returns a :class:`Decision`: an :class:`Act
 :class:`~tornadodrone.errors.ExitCode` the flight ends with, and a one-line reason. The flight
 loop calls it once per setpoint period and carries out the action; the few things the
 supervisor remembers between calls (when a hold began, when the agent took over) are told to
-it in the situation, so every row of the README's safety table is a plain unit test.
+it in the situation, so every row of the safety table (docs/flight.md) is a plain unit test.
 
 Checks, first match wins (the rows that start before take-off live in the flight's preflight):
 

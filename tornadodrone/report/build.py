@@ -80,8 +80,10 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
     out_dir.mkdir(parents=True, exist_ok=True)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    md = ["# TornadoDrone report", "", f"Runs: {', '.join(f'`{r.folder}`' for r in loaded)}", "",
-          f"Reference columns: {paper.NOTE}.", ""]  # fmt: skip
+    md = ["# TornadoDrone report", "", f"Runs: {', '.join(f'`{r.folder}`' for r in loaded)}", ""]
+    for r in evals:
+        md.append(f"- `{r.name}`: {r.kind}, controller {r.controller}, realism {r.realism or 'not recorded'}")
+    md += ["", f"Reference columns: {paper.NOTE}.", ""]
     if evals:
         for stem, title, make in TABLES:
             df = make(evals)

@@ -31,6 +31,7 @@ class EvalRun:
     controller: str
     scenarios: dict[str, ScenarioRun]
     name: str = ""  # unique among the runs of one report (see :func:`unique_names`); the folder's name by default
+    realism: str = ""  # the realism the run flew (run.json)
 
     def __post_init__(self) -> None:
         self.name = self.name or self.folder.name
@@ -84,4 +85,4 @@ def load_run(folder: Path) -> EvalRun | TrainRun:
         evals = _read_csv(folder / "evals.csv", ["steps", "mean"]) if (folder / "evals.csv").exists() else None
         return TrainRun(folder, progress, evals)
     run = runfolder.read_run(folder)
-    return EvalRun(folder, run.kind, run.controller, run.scenarios)
+    return EvalRun(folder, run.kind, run.controller, run.scenarios, realism=run.realism)

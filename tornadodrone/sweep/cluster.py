@@ -1,19 +1,42 @@
 """Connect to Ray: a local Ray started on demand, or a running cluster (``ray start --head``).
 
 Ray is imported here only, so that commands which never scale out do not pay its import time.
+Ray and Optuna come with the ``sweep`` extra; :func:`require_extra` turns a missing one into the
+one-line bad-input error (exit 2) that names the install command, instead of a traceback.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
+from types import ModuleType
 
-from tornadodrone.errors import BadInputError
+from tornadodrone.errors import BadInputError, MissingExtraError
 
 # Ray's object store defaults to 30 % of RAM; our trials pass folders, not big objects.
 OBJECT_STORE_BYTES = 128 * 1024**2
 
+SWEEP_INSTALL = "pip install 'tornadodrone[sweep]'"  # the extra that brings Ray Tune and Optuna
 
-def connect(address: str | None = None, num_cpus: int | None = None):
+
+def require_extra(module: str, needed_by: str) -> ModuleType:
+    """Import ``module`` (``ray``, ``ray.tune``, ``optuna``) of the ``sweep`` extra and return it.
+
+    Raises:
+        MissingExtraError: it, or a package it needs, is not installed; the message names what
+            needs it, what is missing and :data:`SWEEP_INSTALL`.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        missing = (exc.name or module).split(".")[0]
+        raise MissingExtraError(
+            f"{needed_by} needs the sweep extra ({missing} is not installed): {SWEEP_INSTALL}"
+        ) from None
+
+
+def connect(address: str | None = None, num_cpus: int | None = None, needed_by: str = "tornado sweep"):
     """Initialise Ray once per process and return the module.
 
     Args:
@@ -23,9 +46,13 @@ def connect(address: str | None = None, num_cpus: int | None = None):
             Ray's workers inherit this process's environment (``PYTHONPATH`` included); a
             cluster's nodes need ``tornadodrone`` installed.
         num_cpus: CPUs of a local Ray (its scheduling slots, not a hard limit).
-    """
-    import ray
+        needed_by: what asks for Ray, named in the error when it is not installed.
 
+    Raises:
+        MissingExtraError: Ray is not installed.
+        BadInputError: the address cannot be reached.
+    """
+    ray = require_extra("ray", needed_by)
     if ray.is_initialized():
         return ray
     address = address or os.environ.get("RAY_ADDRESS") or None
@@ -41,8 +68,11 @@ def connect(address: str | None = None, num_cpus: int | None = None):
 
 
 def shutdown() -> None:
-    """Stop the local Ray (or leave the cluster) if this process started it."""
-    import ray
+    """Stop the local Ray (or leave the cluster) if this process started it.
 
-    if ray.is_initialized():
+    Ray is not imported for this: a process that never imported it never started it (and one
+    without the sweep extra has nothing to stop).
+    """
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
         ray.shutdown()

@@ -23,6 +23,7 @@ import yaml
 
 from tornadodrone.errors import BadInputError
 from tornadodrone.profiles import dump_profile, parse_profile
+from tornadodrone.sweep.cluster import require_extra
 from tornadodrone.sweep.config import SweepProfile, load_sweep_profile, trial_profile
 from tornadodrone.sweep.results import score, write_results
 
@@ -178,6 +179,10 @@ def run_sweep(
         address: Ray address (``auto``, ``ray://HOST:10001``); None starts a local Ray.
         resume: a sweep folder whose Tune experiment to restore.
         log: receives one line per evaluation and per finished trial.
+
+    Raises:
+        MissingExtraError: Ray Tune (or, for an ``optuna`` search, Optuna) is not installed;
+            raised before any folder is made or Ray is started.
     """
     from tornadodrone.sweep.cluster import connect
 
@@ -187,8 +192,10 @@ def run_sweep(
         if not (sweep_dir / "sweep.yaml").is_file() or not (sweep_dir / RAY_DIR).is_dir():
             raise BadInputError(f"{resume}: not a sweep folder to resume (no sweep.yaml and {RAY_DIR}/)")
         prof, base = load_sweep_profile(sweep_dir / "sweep.yaml")
+        require_sweep_extra(prof)
     else:
         prof, base = load_sweep_profile(profile_path)
+        require_sweep_extra(prof)
         sweep_dir = Path(out_dir or Path("runs") / f"sweep-{prof.name}-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
         if (sweep_dir / RAY_DIR).exists():
             raise BadInputError(f"{sweep_dir}: already holds a sweep (use --resume {sweep_dir})")
@@ -216,6 +223,17 @@ def run_sweep(
         log(f"{len(errors)} trial(s) failed; first: {str(errors[0]).splitlines()[0]}")
         print(errors[0], file=sys.stderr)
     return write_results(sweep_dir, time.perf_counter() - t0)
+
+
+def require_sweep_extra(prof: SweepProfile) -> None:
+    """Check that what ``prof`` runs on is installed: Ray Tune, and Optuna for an ``optuna`` search.
+
+    Raises:
+        MissingExtraError: one of them is missing (one line naming ``pip install 'tornadodrone[sweep]'``).
+    """
+    require_extra("ray.tune", "tornado sweep")
+    if prof.search.method == "optuna":
+        require_extra("optuna", "tornado sweep (search.method optuna)")
 
 
 def _remove_empty(path: Path, top: Path) -> None:

@@ -199,7 +199,7 @@ def run_suite_sharded(
     """
     from tornadodrone.sweep.cluster import connect
 
-    ray = connect(address, num_cpus=workers)
+    ray = connect(address, num_cpus=workers, needed_by=f"--workers {workers}")
     t0 = time.perf_counter()
     counts = [episodes or p.evaluation.episodes for p in profiles]
     seeds = [p.evaluation.seed if seed is None else seed for p in profiles]

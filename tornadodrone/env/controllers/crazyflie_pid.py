@@ -77,8 +77,8 @@ Constants (defaults of :func:`default_params`; the same table is in the README, 
 | gyro 2-pole low-pass in front of the rate loop | 80 Hz at 1 kHz | src/hal/src/sensors_bmi088_bmp3xx.c `GYRO_LPF_CUTOFF_FREQ`; src/utils/src/filter.c `lpf2p*` |
 | legacy mixer m1..m4 = T -+ r/2 +- p/2 +- yaw | -- | src/modules/src/power_distribution_quadrotor.c |
 | PWM cap: lower all four by the excess over 65535; idle thrust | 0 | power_distribution_quadrotor.c |
-| rotor thrust at full command `THRUST_MAX` | 0.1125 N | platform_defaults_cf2.h |
-| motor off below `THRUST_MIN` | 0.02 N | platform_defaults_cf2.h; src/drivers/src/motors.c |
+| rotor thrust at full command `THRUST_MAX` | 0.12 N | platform_defaults_cf2.h (commit b6127943, 2025-11) |
+| motor off below `THRUST_MIN` | 0.0128 N | platform_defaults_cf2.h (commit b6127943); src/drivers/src/motors.c |
 | motor voltage to thrust cubic `VMOTOR2THRUST0..3` (legacy propellers) | -0.014830744918356092, 0.04724465241828281, -0.01847364358025878, 0.005960923942142 | platform_defaults_cf2.h |
 | battery compensation: PWM = V(thrust) / V_bat | -- | src/drivers/src/motors.c `motorsCompensateBatteryVoltage` |
 | battery voltage (ours; cancels until a motor saturates) | 3.8 V | our choice |
@@ -265,7 +265,7 @@ def default_params(
         6.0, 3.0, 0.0, 20.0, 6.0, 1.0, 0.35, 360.0, 0.0, *att,
         250.0, 500.0, 2.5, 33.3, 120.0, 16.7, 0.0, 166.7, 0.0, *rate,
         0.0, *gyro,
-        0.1125, 0.02,
+        0.12, 0.0128,
         -0.014830744918356092, 0.04724465241828281, -0.01847364358025878, 0.005960923942142,
         vbat_v, 0.0, kf,
     )  # fmt: skip
