@@ -116,3 +116,14 @@ def test_calibrate_refuses_bad_input_in_one_line(tmp_path, args, says):
     r = _invoke("calibrate", *args, "--out", tmp_path / "o")
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.exit_code == 2 and len(lines) == 1 and says in lines[0], r.output
+
+
+def test_our_estimator_on_a_flights_own_sensors_lags_as_the_logged_estimate(flights):
+    from tornadodrone.calibration.estimator import estimator_check, replay_estimator
+
+    still = estimator_check(flights, 0.0)
+    late = estimator_check(flights, 0.016)
+    assert (late["ours_lag_ms"] > still["ours_lag_ms"] + 10).all()  # the mocap latency shows as lag, ms for ms
+    assert (late["ours_vs_logged_xy_mm"] < 40).all()  # within centimetres of what the drone computed
+    ours = replay_estimator(flights[0].log, 0.016)
+    assert np.isfinite(ours[[c for c in ours.columns if c.startswith("est_")]].to_numpy()).all()

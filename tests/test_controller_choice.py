@@ -181,7 +181,7 @@ def test_dsl_without_lag_reproduces_the_episodes_before_the_choice(tmp_path, kin
     prof = with_controller(load_profile(resolve_profile(scenario, "scenarios")), "dsl")
     old_realism = {"latency_model": "extrapolate", "command_latency_s": 0.0, "pad_velocity": "truth",
                    "velocity_tau_s": 0.0, "velocity_noise_mps": 0.0}  # fmt: skip
-    real = prof.env.realism.model_copy(update=old_realism)
+    real = parse_profile({"env": {"realism": "ideal"}}).env.realism.model_copy(update=old_realism)
     prof = prof.model_copy(update={"env": prof.env.model_copy(update={"realism": real})})
     if kind == "agent":
         prof, make = v1_agent.fit(prof), (lambda n, dt: v1_agent)
@@ -189,8 +189,8 @@ def test_dsl_without_lag_reproduces_the_episodes_before_the_choice(tmp_path, kin
         make = lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)  # noqa: E731
     res = run_scenario(prof, make, episodes=4, seed=7, out_dir=tmp_path / scenario)
     got, want = pd.read_csv(res.folder / "episodes.csv"), pd.read_csv(REFERENCE / reference)
-    assert list(got.columns) == list(want.columns)
-    for col in got.columns:
+    assert set(got.columns) == set(want.columns) | {"rest_offset_cm"}
+    for col in want.columns:  # rest_offset_cm came after the reference
         if got[col].dtype.kind == "f":
             np.testing.assert_allclose(got[col], want[col], rtol=1e-9, atol=1e-12, err_msg=col)
         else:

@@ -161,8 +161,12 @@ def test_console_banner_and_link_source(emu):
 def test_nan_setpoint_is_rejected_and_the_state_stays_finite(emu):
     c = Client(emu)
     c.arm()
+    for _ in range(500):  # a stream of setpoints, as a flight sends them (one alone: the watchdog holds at 0.5 s)
+        c.position(-0.8, 0.0, 0.5)
+        if emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 0.02):
+            break
+    assert emu.world.pos[0, 2] > 0.3
     c.position(-0.8, 0.0, 0.5)
-    assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 10)
     before = emu.counters.rejected
     c.position(float("nan"), 0.0, 0.5)
     c.position(0.0, float("inf"), 0.5)

@@ -103,6 +103,16 @@ def test_dry_run_lands_on_static_and_moving_pad(actor, tmp_path, scenario):
 
     report = build_report([tmp_path], tmp_path / "report")  # the flight log is a run folder report reads
     assert "| FLIGHT | 100.0 |" in report.read_text()
+    # ... and a flight log in the NanoBench layout, as `tornado calibrate` reads real flights
+    import pandas as pd
+
+    from tornadodrone.calibration.flightlog import COLUMNS
+
+    flown = pd.read_csv(tmp_path / "flight" / "flight_log.csv")
+    assert set(COLUMNS) <= set(flown.columns) and len(flown) == len(log.steps)
+    assert np.isfinite(flown[list(COLUMNS)].to_numpy()).all()
+    assert flown[["px", "py", "pz"]].to_numpy() == pytest.approx(traces["drone_pos"][:, 0], abs=1e-6)
+    assert (flown["motor_motor_m1"] > 0).any() and (flown["pwr_pm_vbat"] < 4.2).all()
 
 
 def test_silent_link_aborts(actor, tmp_path):

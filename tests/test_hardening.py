@@ -18,14 +18,23 @@ from tornadodrone.errors import BadInputError
 from tornadodrone.policy import BUNDLED_POLICY, MlpActor, PolicyError
 from tornadodrone.policy.actor import FORMAT, random_actor
 from tornadodrone.policy.agent import Agent, training_meta
-from tornadodrone.profiles import Profile, ProfileError, dump_profile, load_profile, parse_profile, parse_yaml_text
+from tornadodrone.profiles import (
+    Profile,
+    ProfileError,
+    dump_profile,
+    load_profile,
+    parse_profile,
+    parse_yaml_text,
+    read_yaml_file,
+)
 
 # What an exported actor always carries (dimensions are the random actor's own).
 TRAINED_META = {k: v for k, v in training_meta(Profile()).items() if k not in ("obs_dim", "act_dim")}
 
 ROOT = Path(__file__).resolve().parents[1]
-# Sweep profiles are another schema (tests/test_sweep.py checks them).
-SHIPPED = sorted(p for p in (ROOT / "profiles").rglob("*.yaml") if p.parent.name != "sweep")
+# Sweep profiles are another schema (tests/test_sweep.py checks them); realisms are env.realism fields.
+SHIPPED = sorted(p for p in (ROOT / "profiles").rglob("*.yaml") if p.parent.name not in ("sweep", "realism"))
+REALISMS = sorted((ROOT / "profiles" / "realism").glob("*.yaml"))
 
 
 def error_line(result) -> str:
@@ -46,6 +55,12 @@ def invoke(*args: str):
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT)))
 def test_every_shipped_profile_passes_the_stricter_checks(path):
     load_profile(path)
+
+
+@pytest.mark.parametrize("path", REALISMS, ids=lambda p: p.name)
+def test_every_shipped_realism_is_a_realism(path):
+    fields = read_yaml_file(path, "realism")
+    assert parse_profile({"env": {"realism": fields}}).env.realism.name == path.stem
 
 
 BAD_PROFILES = {

@@ -31,13 +31,14 @@ def write(folder, n=N):
     write_scenario(folder / "spl", Profile(name="SPL"), episodes(n), traces(n),
                    {"episodes": n, "velocity_correlation": {"mean": math.nan}})  # fmt: skip
     write_run(folder, {"kind": "eval", "controller": "agent", "controller_config": {"action_scale_m": 0.25},
-                       "scenarios": ["SPL"], "episodes": {"SPL": n}, "seed": 1})  # fmt: skip
+                       "realism": "calibrated", "scenarios": ["SPL"], "episodes": {"SPL": n}, "seed": 1})  # fmt: skip
     return folder
 
 
 def test_written_folder_reads_back(tmp_path):
     run = read_run(write(tmp_path))
     assert run.kind == "eval" and run.controller == "agent" and run.meta["schema_version"] == runfolder.SCHEMA_VERSION
+    assert run.realism == "calibrated"
     sc = run.scenarios["SPL"]
     assert len(sc.episodes) == N and sc.traces()["drone_pos"].shape == (T, N, 3)
     assert sc.summary["velocity_correlation"]["mean"] is None

@@ -146,9 +146,10 @@ def test_the_shipped_touchdown_height_lies_between_resting_and_the_ground_effect
     """Pushed down onto the pad from a hover 10 cm above it, the drone floats in ground effect at
     3-4.5 cm for a while, then rests: touchdown must mean resting (the simulator's contact), not floating."""
     from tornadodrone.env.world import World
-    from tornadodrone.profiles import FlightConfig, load_profile, resolve_profile
+    from tornadodrone.profiles import FlightConfig, load_profile, parse_profile, resolve_profile
 
     env = load_profile(resolve_profile("lmpl", "scenarios")).env
+    env = env.model_copy(update={"realism": parse_profile({"env": {"realism": "ideal"}}).env.realism})  # no bounce
     world = World(env, n=1, cut_motors=False)
     world.reset(seeds=np.array([1], dtype=np.uint64))
     world.pos[0], world.vel[0] = world.pad.pos[0] + [0.0, 0.0, 0.1], world.pad.vel[0]

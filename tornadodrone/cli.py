@@ -393,7 +393,7 @@ def evaluate(
 
 def _is_calibration_entry(entry: Path) -> bool:
     return entry.name in ("run.json", "comparison.csv", "comparison.md", "flights.csv", "overlay.png", "realism.yaml",
-                          "fit_history.csv")  # fmt: skip
+                          "fit_history.csv", "estimator.csv")  # fmt: skip
 
 
 @app.command()
@@ -459,7 +459,10 @@ def calibrate(
     run = {"command": "calibrate", "flights": [str(p) for p in flights], "flight_names": [f.name for f in loaded],
            "realism": comparison.realism.model_dump(mode="json"), "seed": seed, "repeats": repeats, "fit": fit,
            "version": tornadodrone.__version__}  # fmt: skip
-    write_outputs(out, comparison, {f.name: f.log for f in loaded}, run, result)
+    from tornadodrone.calibration.estimator import estimator_check
+
+    check = estimator_check(loaded, comparison.realism.mocap_latency_s)
+    write_outputs(out, comparison, {f.name: f.log for f in loaded}, run, result, check)
     table = Table(title=f"real against simulated (realism {comparison.realism.name})  ->  {out}")
     for col in ("figure", "unit", "real", "sim", "sim/real", "real mean 95% CI"):
         table.add_column(col, justify="left" if col in ("figure", "unit") else "right")
@@ -468,6 +471,10 @@ def calibrate(
         ci = f"{lo:.2f}-{hi:.2f}" if lo == lo else ""
         table.add_row(r["figure"], r["unit"], f"{r['real']:.3g}", f"{r['sim']:.3g}", f"{r['sim/real']:.2f}", ci)
     console.print(table)
+    med = check[["ours_vs_logged_xy_mm", "logged_lag_ms", "ours_lag_ms"]].median()
+    console.print(f"our estimator on the logged IMU and Vicon ({1000 * comparison.realism.mocap_latency_s:.0f} ms "
+                  f"mocap latency): {med['ours_vs_logged_xy_mm']:.1f} mm from the logged estimate; lag behind Vicon "
+                  f"{med['ours_lag_ms']:.1f} ms, the logged one's {med['logged_lag_ms']:.1f} ms (medians)")  # fmt: skip
     if result is not None:
         console.print(f"fitted realism: {out / 'realism.yaml'}")
 

@@ -865,9 +865,17 @@ ProfilePath = Path | Traversable  # a file on disk, or one shipped inside the pa
 
 
 def realism_names() -> list[str]:
-    """The named realisms shipped in ``profiles/realism/``."""
-    folder = bundled_profiles() / "realism"
-    return sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".yaml"))
+    """The named realisms: ``profiles/realism/*.yaml`` in ``./profiles`` and in the package."""
+    return _known_ids("realism")
+
+
+def _realism_file(name: str) -> ProfilePath:
+    for d in profile_dirs():  # first match wins, as for every profile id
+        for suffix in (".yaml", ".yml"):
+            path = d / "realism" / f"{name}{suffix}"
+            if path.is_file():
+                return path
+    raise ValueError(f"no such realism {name!r} (known: {', '.join(realism_names())})")
 
 
 def expand_realism(value: Any) -> Any:
@@ -885,10 +893,9 @@ def expand_realism(value: Any) -> Any:
             raise ValueError(f"base: a realism's name, got {type(base).__name__}")
     else:
         return value
-    known = realism_names()
-    if base not in known:
-        raise ValueError(f"no such realism {base!r} (known: {', '.join(known)})")
-    fields = parse_yaml_text((bundled_profiles() / "realism" / f"{base}.yaml").read_text(), f"realism/{base}.yaml")
+    if base not in realism_names():
+        raise ValueError(f"no such realism {base!r} (known: {', '.join(realism_names())})")
+    fields = parse_yaml_text(_realism_file(base).read_text(), f"realism/{base}.yaml")
     if not isinstance(fields, dict):
         raise ValueError(f"realism/{base}.yaml: not a mapping")
     return {"name": base, **fields, **extra}

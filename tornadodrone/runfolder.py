@@ -146,6 +146,7 @@ def write_scenario(
         traces: every key of ``TRACE_KEYS`` with its shape (``n`` = ``len(episodes)``).
         summary: metrics and controller; written as strict JSON.
     """
+    episodes = with_optional_columns(episodes)
     if list(episodes.columns) != list(EPISODE_COLUMNS):
         raise ValueError(f"episodes columns {list(episodes.columns)} are not EPISODE_COLUMNS")
     problem = _trace_problem(traces, len(episodes))
@@ -250,6 +251,17 @@ def _ends_with_newline(path: Path) -> bool:
         return f.read(1) == b"\n"
 
 
+def with_optional_columns(episodes: pd.DataFrame) -> pd.DataFrame:
+    """``episodes`` with every missing :data:`OPTIONAL_COLUMNS` column inserted in its place, empty."""
+    missing = [c for c in OPTIONAL_COLUMNS if c not in episodes.columns]
+    if not missing:
+        return episodes
+    episodes = episodes.copy()
+    for c in missing:
+        episodes.insert(min(list(EPISODE_COLUMNS).index(c), len(episodes.columns)), c, np.nan)
+    return episodes
+
+
 def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
     """Read and check one ``episodes.csv`` (columns, outcomes, numeric columns, row count)."""
     try:
@@ -260,9 +272,7 @@ def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
         raise RunFolderError(f"{path}: not a readable CSV ({str(exc).splitlines()[0]})") from None
     if len(df) and not _ends_with_newline(path):  # the writer ends every row with one; a cut row reads as NaN
         raise RunFolderError(f"{path}: truncated (the last row has no line end)")
-    for c in OPTIONAL_COLUMNS:
-        if c not in df.columns:
-            df.insert(list(EPISODE_COLUMNS).index(c), c, np.nan)
+    df = with_optional_columns(df)
     missing = [c for c in EPISODE_COLUMNS if c not in df.columns]
     if missing:
         raise RunFolderError(f"{path}: missing columns {', '.join(missing)}")

@@ -14,7 +14,9 @@ env:
     max_tilt_deg: 30.0
     dwell_s: 0.5
     crash_tilt_deg: 60.0
-  realism: calibrated      # the drone as real flights show it (profiles/realism/); 'ideal' for the ideal drone
+  realism:                 # the drone as real flights show it (profiles/realism/); 'ideal' for the ideal drone
+    base: calibrated
+    payload_kg: 0.0        # the paper's drone, not the calibration flights' one: they carried 16 g more
 evaluation:
   episodes: 100
   seed: 1

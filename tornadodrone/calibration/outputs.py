@@ -3,7 +3,8 @@
 A calibration folder holds ``run.json`` (what ran: flights, realism, seed, repeats),
 ``comparison.csv`` / ``comparison.md`` (one row per figure, real against simulated),
 ``flights.csv`` (every figure of every real and simulated flight), ``overlay.png`` (real and
-simulated trajectories of a few flights, and the landings from above) and, after a fit,
+simulated trajectories of a few flights, and every landing's offsets), ``estimator.csv`` (our
+estimator run on each flight's logged IMU and Vicon against its logged estimate) and, after a fit,
 ``realism.yaml`` (a realism profile: ``env.realism`` fields, loadable with ``base:`` or copied
 into ``profiles/realism/``) and ``fit_history.csv`` (every setting the search tried).
 """
@@ -72,27 +73,33 @@ def overlay_figure(path: Path, c: Comparison, logs: dict[str, pd.DataFrame], max
             ax.plot(sim["t"] - t0, sim[col], color=color, lw=1.0, ls="--", label=f"{col[1]} sim")
         ax.set_title(f"{name}: real (solid) and simulated (dashed), realism {c.realism.name}", fontsize=9)
         ax.set_ylabel("m")
+        ax.set_xlabel("time since take-off [s]", fontsize=8)
         ax.legend(fontsize=7, ncol=6, loc="upper right")
     ax = axes[-1, 0]
     f = c.flights
-    for source, marker in (("real", "o"), ("sim", "x")):
+    order = list(logs)
+    for source, marker, field in (("real", "o", "touchdown_offset_m"), ("sim", "x", "touchdown_offset_m"),
+                                  ("real", "s", "rest_offset_m"), ("sim", "+", "rest_offset_m")):  # fmt: skip
         rows = f[f["source"] == source]
-        dx = 100 * (rows["touchdown_offset_m"])
-        ax.scatter(np.arange(len(rows)) if source == "real" else np.linspace(0, (f["source"] == "real").sum() - 1,
-                   len(rows)), dx, marker=marker, label=f"touchdown offset, {source}")  # fmt: skip
-    ax.set_xlabel("flight")
+        x = np.array([order.index(n) for n in rows["flight"]], float)
+        x += -0.2 if field == "touchdown_offset_m" else 0.2
+        ax.scatter(x, 100 * rows[field], marker=marker, s=18, label=f"{field.split('_')[0]} offset, {source}")
+    ax.set_xticks(range(len(order)), [n.replace("_rep", " ") for n in order], rotation=60, fontsize=6, ha="right")
     ax.set_ylabel("cm from the held setpoint")
-    ax.set_title("touchdown offsets per flight", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.set_title(f"landings: each flight real and replayed {repeats}x (realism {c.realism.name})", fontsize=9)
+    ax.legend(fontsize=7, ncol=4)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def write_outputs(out: Path, c: Comparison, logs: dict[str, pd.DataFrame], run: dict,
-                  result: FitResult | None = None) -> list[Path]:  # fmt: skip
+                  result: FitResult | None = None, estimator: pd.DataFrame | None = None) -> list[Path]:  # fmt: skip
     """Write the calibration folder ``out``; returns the files written."""
     files = [out / "run.json", out / "comparison.csv", out / "comparison.md", out / "flights.csv", out / "overlay.png"]
+    if estimator is not None:
+        estimator.to_csv(out / "estimator.csv", index=False)
+        files.append(out / "estimator.csv")
     (out / "run.json").write_text(json.dumps(run, indent=2, default=str) + "\n")
     c.table.to_csv(out / "comparison.csv", index=False)
     (out / "comparison.md").write_text(comparison_markdown(c))

@@ -82,7 +82,7 @@ def summarize(episodes: pd.DataFrame, wind_rec: dict[str, float]) -> dict:
         "outcomes": episodes["outcome"].value_counts().to_dict(),
         "crashes": episodes.loc[episodes["outcome"] == "crash", "crash"].value_counts().to_dict(),
         "precision_cm": {"mean": prec["mean"], "std": prec["std"], "min": prec["min"]},
-        "rest_offset_cm": _stats(landed["rest_offset_cm"]),
+        "rest_offset_cm": _stats(landed.get("rest_offset_cm", pd.Series(dtype=float))),
         "velocity_correlation": _stats(episodes["velocity_correlation"]),
         "wind_recognition": wind_rec,
         "velocity_snap_mps": _stats(episodes["velocity_snap_mps"]),

@@ -79,6 +79,8 @@ class LinkState:
     rpy_rad: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) roll, pitch, yaw [rad]
     gyro_radps: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) body rates [rad/s]
     vbat_v: float | None = None  # battery voltage [V]; None until the first battery block
+    motor_pwm: np.ndarray = field(default_factory=lambda: np.zeros(4))  # (4,) motor commands m1..m4 [0-65535]
+    acc_g: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))  # (3,) specific force [g, body]
     last_log_s: float = -math.inf  # flight-clock time of the last log packet [s]
 
 
@@ -107,6 +109,8 @@ _LOG_BLOCKS = {
     "attitude": (10, ["stateEstimate.roll", "stateEstimate.pitch", "stateEstimate.yaw",
                       "gyro.x", "gyro.y", "gyro.z"]),
     "battery": (100, ["pm.vbat"]),
+    "motors": (10, ["motor.m1", "motor.m2", "motor.m3", "motor.m4"]),  # for the flight log (NanoBench layout)
+    "acc": (10, ["acc.x", "acc.y", "acc.z"]),
 }  # fmt: skip  (name: (period [ms], variables))
 
 
@@ -122,6 +126,10 @@ def decode_log(state: LinkState, block: str, data: dict[str, float]) -> None:
         state.gyro_radps = np.radians([data[f"gyro.{k}"] for k in "xyz"])
     elif block == "battery":
         state.vbat_v = data["pm.vbat"]
+    elif block == "motors":
+        state.motor_pwm = np.array([data[f"motor.m{k}"] for k in range(1, 5)])
+    elif block == "acc":
+        state.acc_g = np.array([data[f"acc.{k}"] for k in "xyz"])
 
 
 class CrazyflieLink:

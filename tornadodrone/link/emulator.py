@@ -15,9 +15,12 @@ answers cflib as the firmware does:
   take-off, land, go_to (relative and absolute), stop, define and start poly4d trajectories
   (uncompressed and compressed).
 
-The state estimate (``stateEstimate``, ``kalman.state*``) is the world's true state in the
-world frame, as an absolute positioning system (mocap, lighthouse) gives; ``kalman.initial*``
-and ``kalman.resetEstimation`` are accepted and stored, and the variances read as converged.
+The state estimate (``stateEstimate``, ``kalman.state*``) is the world's onboard estimate when
+its realism flies one (``onboard_estimator``: the Kalman filter the controller flies on), else
+the true state, in the world frame, as an absolute positioning system (mocap, lighthouse) gives;
+``kalman.initial*`` and ``kalman.resetEstimation`` are accepted and stored, and the variances
+read as converged. ``pm.vbat`` sags with the rotors' load and the discharge of the realism's
+battery terms (:func:`~tornadodrone.env.onboard.battery_voltage`), from 4.1 V at power-on.
 
 Firmware behaviour:
 
@@ -193,7 +196,8 @@ class CrazyflieEmulator:
         self._vanished_hold = False  # the hold after a vanished client has begun
         self.last_extpose_s: float | None = None
         self.extpose: tuple[float, ...] | None = None
-        self.battery_v = 3.6 if self.faults.low_battery else 4.1
+        self.battery_start_v = self.battery_v = 3.6 if self.faults.low_battery else 4.1
+        self._battery_used_s, self._battery_t = 0.0, None  # load-seconds drawn; last update [s]
         self.params = {i: p.default for i, p in enumerate(toc.PARAM_TOC)}
         for d in decks:
             self.params[toc.param_index("deck", d)] = 1
@@ -427,10 +431,23 @@ class CrazyflieEmulator:
                 return bytes([cmd, data[1], data[2], t]) + f"{g}\0{n}\0".encode()
         return None
 
+    def _update_battery(self, now: float) -> None:
+        """The battery voltage now: its sag under the rotors' present load and what the flight has drawn."""
+        w, real = self.world, self.world.cfg.realism
+        load = float(w.kf[0] * (w.rpm[0] ** 2).sum() / (w.mass[0] * cf.GRAVITY_MPS2)) if self.motors else 0.0
+        if self._battery_t is not None:
+            self._battery_used_s += load * max(0.0, now - self._battery_t)
+        self._battery_t = now
+        self.battery_v = (self.battery_start_v - real.battery_sag_v * load
+                          - real.battery_discharge_vps * self._battery_used_s)  # fmt: skip
+
     def _log_values(self) -> list[float]:
         """Every log TOC variable's current value, in TOC order, in the firmware's units."""
         w, now = self.world, self.now()
+        self._update_battery(now)
         pos, vel = w.pos[0], w.vel[0]
+        if w.cfg.realism.onboard_estimator:  # what the firmware would log: its estimate
+            pos, vel = w.onboard.est[0, :3], w.onboard.est[0, 3:]
         rpy = np.degrees(quat_to_rpy(w.quat)[0])
         qx, qy, qz, qw = w.quat[0]
         gyro = np.degrees(w.omega[0])
@@ -827,10 +844,11 @@ class CrazyflieEmulator:
 
     def _place_on_floor(self) -> None:
         w = self.world
-        w.pos[0] = [*self.drone_start_m, FLOOR_REST_Z_M]
-        w.vel[0], w.omega[0], w.quat[0] = 0.0, 0.0, [0.0, 0.0, 0.0, 1.0]
+        z3 = np.zeros((1, 3))
+        # place, not a write into pos: the onboard estimate and the delay rings start where the drone is
+        w.place(np.array([0]), np.array([[*self.drone_start_m, FLOOR_REST_Z_M]]), z3, np.array([[0.0, 0.0, 0.0, 1.0]]),
+                z3)  # fmt: skip
         self.target = w.pos[0].copy()
-        w.target[0] = w.pos[0]
 
     def _resting_on_floor(self) -> bool:
         w = self.world

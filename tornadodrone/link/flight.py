@@ -241,8 +241,12 @@ class Flight:
         f = self.frame
         if f is None or target is None:
             return
-        self.log.steps.append({"t_s": self.now(), "drone_pos": f.drone_pos, "drone_vel": self.link.state.vel_mps,
-                               "pad_pos": f.pad_pos, "pad_vel": self.pad_vel_mps.copy(), "target": target})  # fmt: skip
+        st = self.link.state
+        self.log.steps.append({"t_s": self.now(), "drone_pos": f.drone_pos, "drone_vel": st.vel_mps,
+                               "pad_pos": f.pad_pos, "pad_vel": self.pad_vel_mps.copy(), "target": target,
+                               "drone_quat": f.drone_quat, "est_pos": st.pos_m, "gyro": st.gyro_radps,
+                               "acc_g": st.acc_g, "motor_pwm": st.motor_pwm,
+                               "vbat_v": math.nan if st.vbat_v is None else st.vbat_v})  # fmt: skip
 
     # ------------------------------------------------------------------ endings
     def _execute(self, d: sv.Decision) -> ExitCode:
@@ -402,5 +406,6 @@ def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | No
         log.end("crash", str(exc), exc.exit_code)
         raise
     finally:
-        write_flight_run(log, out_dir, profile, agent.describe())
+        realism = f"emulated ({dry.env.realism.name})" if dry is not None else "real flight"
+        write_flight_run(log, out_dir, profile, agent.describe(), realism)
     return log

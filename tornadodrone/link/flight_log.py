@@ -2,8 +2,10 @@
 
 :class:`FlightLog` collects steps and events during the flight; :func:`write_flight_run` writes
 it through :mod:`tornadodrone.runfolder` (``run.json`` + ``flight/``: ``profile.yaml``,
-``traces.npz``, ``episodes.csv``, ``summary.json``), which ``tornado report`` reads. :func:`check_writable`
-runs before connecting, so an unwritable folder is found before anything flies.
+``traces.npz``, ``episodes.csv``, ``summary.json``), which ``tornado report`` reads, and
+``flight/flight_log.csv``: the flight in the NanoBench column layout, which ``tornado calibrate``
+reads. :func:`check_writable` runs before connecting, so an unwritable folder is found before
+anything flies.
 """
 
 from __future__ import annotations
@@ -110,8 +112,59 @@ def _episode_row(log: FlightLog, arr: dict[str, np.ndarray]) -> dict:
     }  # fmt: skip
 
 
-def write_flight_run(log: FlightLog, folder: Path, profile: Profile, controller: dict) -> None:
-    """Write ``log`` as a run folder under ``folder``; ``controller``: the agent's ``describe()``."""
+FLIGHT_LOG_CSV = "flight_log.csv"  # in the run's flight/ folder: the NanoBench column layout, for `tornado calibrate`
+
+
+def nanobench_frame(log: FlightLog) -> pd.DataFrame:
+    """The flight's steps in the NanoBench column layout (one row per loop iteration; SI, angles in degrees).
+
+    Mocap gives position, orientation and (differentiated) velocity; the Crazyflie's log gives
+    the onboard estimate, IMU, motor commands and battery; the setpoint is what the loop sent.
+    """
+    steps = log.steps
+    if not steps:
+        return pd.DataFrame()
+    col = lambda key: np.array([s[key] for s in steps], float)  # noqa: E731
+    t, pos, quat = col("t_s"), col("drone_pos"), col("drone_quat")
+    vel = np.gradient(pos, t, axis=0) if len(t) > 1 else np.zeros_like(pos)
+    x, y, z, w = quat.T
+    rpy = np.degrees(np.stack([np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+                               np.arcsin(np.clip(2 * (w * y - z * x), -1, 1)),
+                               np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))], axis=1))  # fmt: skip
+    est_p, est_v, gyro, acc, motors, target = (col(k) for k in ("est_pos", "drone_vel", "gyro", "acc_g",
+                                                                  "motor_pwm", "target"))  # fmt: skip
+    df = pd.DataFrame({"t": t})
+    for j, a in enumerate("xyz"):
+        df[f"p{a}"] = pos[:, j]
+    for j, a in enumerate(("qx", "qy", "qz", "qw")):
+        df[a] = quat[:, j]
+    df["roll"], df["pitch"], df["yaw"] = rpy[:, 0], rpy[:, 1], rpy[:, 2]
+    for j, a in enumerate("xyz"):
+        df[f"v{a}"] = vel[:, j]
+    for j, a in enumerate("xyz"):
+        df[f"imu_acc_{a}"] = acc[:, j]
+    for j, a in enumerate("xyz"):
+        df[f"imu_gyro_{a}"] = gyro[:, j]
+    for j in range(4):
+        df[f"motor_motor_m{j + 1}"] = motors[:, j]
+    for j, a in enumerate("xyz"):
+        df[f"est_stateEstimate_{a}"] = est_p[:, j]
+    for j, a in enumerate("xyz"):
+        df[f"est_stateEstimate_v{a}"] = est_v[:, j]
+    for j, a in enumerate("xyz"):
+        df[f"sp_ctrltarget_{a}"] = target[:, j]
+    df["sp_ctrltarget_yaw"] = 0.0
+    df["pwr_pm_vbat"] = col("vbat_v")
+    return df
+
+
+def write_flight_run(
+    log: FlightLog, folder: Path, profile: Profile, controller: dict, realism: str = "real flight"
+) -> None:
+    """Write ``log`` as a run folder under ``folder``; ``controller``: the agent's ``describe()``.
+
+    ``realism``: what flew, for ``run.json`` (a real Crazyflie, or the emulated world's realism).
+    """
     arr = _traces(log)
     table = pd.DataFrame([_episode_row(log, arr)], columns=list(runfolder.EPISODE_COLUMNS))
     summary = metrics.summarize(table, {})
@@ -121,6 +174,8 @@ def write_flight_run(log: FlightLog, folder: Path, profile: Profile, controller:
         "mocap_to_setpoint_ms": log.latency_ms(),
     })  # fmt: skip
     runfolder.write_scenario(folder / "flight", profile, table, arr, summary)
+    if log.steps:
+        nanobench_frame(log).to_csv(folder / "flight" / FLIGHT_LOG_CSV, index=False)
     runfolder.write_run(folder, {"kind": "fly", "controller": "agent", "controller_config": controller,
-                                 "scenarios": ["FLIGHT"], "episodes": {"FLIGHT": 1}, "seed": None,
-                                 "exit_code": int(log.exit_code)})  # fmt: skip
+                                 "realism": realism, "scenarios": ["FLIGHT"], "episodes": {"FLIGHT": 1},
+                                 "seed": None, "exit_code": int(log.exit_code)})  # fmt: skip

@@ -164,7 +164,8 @@ def merge_shards(profile: Profile, parts: list[ShardResult], seed: int, folder: 
     summary = metrics.summarize(table, wind_rec)
     first = parts[0].summary
     summary.update({"scenario": profile.name, "controller": first["controller"],
-                    "controller_config": first["controller_config"], "seed": seed, "policy_steps": steps})  # fmt: skip
+                    "controller_config": first["controller_config"], "realism": first["realism"], "seed": seed,
+                    "policy_steps": steps})  # fmt: skip
     if folder is not None:
         every = profile.evaluation.trace_every
         traces = {f: np.concatenate([_pad_steps(p.traces[f], steps, True) for p in parts], axis=1)[::every]
