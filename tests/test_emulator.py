@@ -283,9 +283,11 @@ def test_a_motors_off_drone_on_the_floor_is_not_shoved_by_the_moving_pad():
     probe.sock.close()
     ahead = pad0[:2] + (size / 2 + 0.05) * np.array([math.cos(heading), math.sin(heading)])
     with CrazyflieEmulator(env, port=0, drone_start_m=tuple(ahead)) as e:
-        start = e.world.pos[0].copy()
+        with e.changed:  # between ticks: mid-step the kernel has the pad's push in pos, before the emulator undoes it
+            start = e.world.pos[0].copy()
         assert e.wait_for(lambda em: np.linalg.norm(em.world.pad.pos[0, :2] - pad0[:2]) > 0.3, 10)
-        assert np.allclose(e.world.pos[0], start) and e.world.tilt_rad[0] < 1e-6
+        with e.changed:
+            assert np.allclose(e.world.pos[0], start) and e.world.tilt_rad[0] < 1e-6
 
 
 # ---------------------------------------------------------------------- through cflib

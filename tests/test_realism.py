@@ -106,9 +106,12 @@ def test_the_controller_flies_on_the_estimate():
 
 def test_noise_is_the_counter_rng_and_an_episode_does_not_depend_on_its_batch():
     seeds = np.array([5, 9, 123], dtype=np.uint64)
-    for stream in (onboard.STREAM_ACC, onboard.STREAM_MOCAP):
+    for stream in (onboard.STREAM_SENSORS, onboard.STREAM_DISTURBANCE):
         ref = rng.normal(seeds, 40, stream)
         assert [onboard.normal(s, 40, stream) for s in seeds] == pytest.approx(ref, abs=1e-12)
+        assert [onboard.normal_pair(s, 40, stream)[0] for s in seeds] == pytest.approx(ref, abs=1e-12)
+    twins = np.array([onboard.normal_pair(np.uint64(s), k, 7) for s in range(200) for k in range(50)])
+    assert abs(np.corrcoef(twins.T)[0, 1]) < 0.05 and twins.std(axis=0) == pytest.approx([1.0, 1.0], abs=0.03)
     real = {"onboard_estimator": True, "mocap_latency_s": 0.008, "acc_noise_mps2": 0.5, "mocap_noise_m": 0.001,
             "mocap_dropout": 0.1, "thrust_tilt_deg": 1.0, "rotor_spread": 0.03, "force_noise_n": 0.005}
     one = _world(n=1, seed=9, **real)
@@ -142,14 +145,12 @@ def test_a_tilted_thrust_axis_pushes_the_drone_off_until_the_integrator_catches_
 
 
 def test_the_disturbance_is_a_stationary_coloured_process():
-    real = RealismConfig(force_noise_n=0.004, torque_noise_nm=1e-5, disturbance_tau_s=0.3)
-    n, dt = 4000, 1 / 30
-    seeds = np.arange(n, dtype=np.uint64)
-    state = onboard.stationary_disturbance(seeds, real)
+    w = _world(n=2000, force_noise_n=0.004, torque_noise_nm=1e-5, disturbance_tau_s=0.3)
+    dt = 1 / w.cfg.policy_hz
     trace = []
-    for k in range(60):
-        onboard.disturbance_step(state, seeds, np.full(n, k), dt, real)
-        trace.append(state.copy())
+    for _ in range(60):
+        w.step(w.pos.copy())
+        trace.append(w.onboard.disturbance.copy())
     trace = np.array(trace)
     assert trace[:, :, :3].std() == pytest.approx(0.004, rel=0.05)
     assert trace[:, :, 3:].std() == pytest.approx(1e-5, rel=0.05)

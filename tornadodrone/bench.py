@@ -33,10 +33,10 @@ def _median_rate(run, count: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def bench_cfg(controller: str = "dsl", realism: str | None = None) -> EnvConfig:
+def bench_cfg(controller: str = "dsl", realism: str | dict | None = None) -> EnvConfig:
     """:data:`BENCH_CFG` flying ``controller`` at its own physics rate and rotor lag, impeller at 8500 rpm.
 
-    ``realism``: a named realism (``ideal``, ``calibrated``) instead of the default (none).
+    ``realism``: a realism (a name, or ``{base: name, ...}``) instead of the default (none).
     """
     env = BENCH_CFG.model_dump(exclude_unset=True)
     env["controller"] = controller
@@ -71,25 +71,33 @@ def world_rate(
     return rate
 
 
-def realism_rates(n: int = 4096, policy_steps: int = 6, rounds: int = 5) -> dict[str, float]:
-    """Policy drone-steps/s of crazyflie-pid worlds with the ``ideal`` and the ``calibrated`` realism.
+# The scenarios' realism: every term of `calibrated` but the calibration flights' payload.
+SCENARIO_REALISM = {"base": "calibrated", "payload_kg": 0.0}
 
-    The two are timed in alternation, ``rounds`` times each, so that both see the same machine;
+
+def realism_rates(n: int = 4096, policy_steps: int = 6, rounds: int = 5) -> dict[str, float]:
+    """Policy drone-steps/s of crazyflie-pid worlds with the ``ideal`` realism and the scenarios' calibrated one.
+
+    The drones circle (0.3 m radius, a new setpoint each policy step): a drone hovering perfectly
+    still makes every branch of the controller predictable and flatters the ideal world. The two
+    worlds are timed in alternation, ``rounds`` times each, so that both see the same machine;
     the figures are medians, and ``ratio`` is calibrated over ideal.
     """
     rates: dict[str, list[float]] = {"ideal": [], "calibrated": []}
     worlds = {}
     for name in rates:
-        cfg = bench_cfg("crazyflie-pid", name)
+        cfg = bench_cfg("crazyflie-pid", "ideal" if name == "ideal" else SCENARIO_REALISM)
         w = World(cfg, n=n, seed=0)
         w.reset()
         w.step(w.pos.copy())  # compile / warm up
         worlds[name] = (w, w.pos.copy())
-    for _ in range(rounds):
-        for name, (w, target) in worlds.items():
+    phase = np.random.default_rng(0).uniform(0.0, 2 * np.pi, n)
+    for r in range(rounds):
+        for name, (w, start) in worlds.items():
             t0 = time.perf_counter()
-            for _ in range(policy_steps):
-                w.step(target)
+            for k in range(policy_steps):
+                a = phase + 0.2 * (r * policy_steps + k)
+                w.step(start + 0.3 * np.stack([np.cos(a), np.sin(a), np.zeros(n)], axis=1))
             rates[name].append(n * policy_steps / (time.perf_counter() - t0))
     out = {k: statistics.median(v) for k, v in rates.items()}
     out["ratio"] = out["calibrated"] / out["ideal"]

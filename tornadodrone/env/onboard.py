@@ -57,9 +57,9 @@ _STREAM = np.uint64(0xD1B54A32D192ED03)
 _TWO_PI = 2.0 * math.pi
 
 # Noise streams of the kernel (the per-episode draws of :func:`draw_episode` use 110-129).
-STREAM_ACC = 200  # 200, 201, 202: accelerometer noise per axis
-STREAM_MOCAP = 210  # 210, 211, 212: mocap jitter per axis
+STREAM_SENSORS = 200  # 200, 201, 202: three normal pairs per predict: (acc x, y), (acc z, mocap x), (mocap y, z)
 STREAM_DROPOUT = 220
+STREAM_DISTURBANCE = 230  # 230, 231, 232: three normal pairs per policy step: force x, y, z, torque x, y, z
 
 
 class OnboardParams(NamedTuple):
@@ -72,10 +72,15 @@ class OnboardParams(NamedTuple):
     gain_v_xy: float  # ... on velocity [1/s]
     gain_p_z: float
     gain_v_z: float
+    lag_ticks: float  # physics ticks from a mocap frame's pose to the predict that fuses it
     acc_noise_mps2: float  # [m/s^2] white accelerometer noise per predict
     mocap_jitter_m: float  # [m] white noise on each mocap frame
     mocap_dropout: float  # probability a frame is lost
     tilt_on: float  # 1: thrust tilt and rotor spread are applied
+    dist_on: float  # 1: the coloured disturbance acts
+    dist_tau_s: float  # [s] its correlation time
+    force_sigma_n: float  # [N] its stationary std per force axis (world)
+    torque_sigma_nm: float  # [N m] per torque axis (body)
 
 
 def steady_state_gains(period_s: float, proc_noise_acc: float, meas_std_m: float) -> tuple[float, float]:
@@ -103,10 +108,24 @@ def make_params(physics_hz: int, real) -> OnboardParams:
     kp_xy, kv_xy = steady_state_gains(period, PROC_NOISE_ACC_XY, EXT_POS_STD_M)
     kp_z, kv_z = steady_state_gains(period, PROC_NOISE_ACC_Z, EXT_POS_STD_M)
     tilt_on = real.thrust_tilt_deg > 0.0 or real.rotor_spread > 0.0
+    dist_on = real.force_noise_n > 0.0 or real.torque_noise_nm > 0.0
     return OnboardParams(
         float(real.onboard_estimator), float(ticks), period, kp_xy, kv_xy, kp_z, kv_z,
-        real.acc_noise_mps2, real.mocap_noise_m if real.onboard_estimator else 0.0, real.mocap_dropout, float(tilt_on),
+        float(mocap_lag_ticks(physics_hz, real)), real.acc_noise_mps2,
+        real.mocap_noise_m if real.onboard_estimator else 0.0, real.mocap_dropout, float(tilt_on),
+        float(dist_on), real.disturbance_tau_s, real.force_noise_n, real.torque_noise_nm,
     )  # fmt: skip
+
+
+def mocap_lag_ticks(physics_hz: int, real) -> int:
+    """The mocap latency in whole physics ticks (0 without the onboard estimator)."""
+    return round(real.mocap_latency_s * physics_hz) if real.onboard_estimator else 0
+
+
+def frame_slots(physics_hz: int, real) -> int:
+    """Mocap frames in flight at once: the ring of :attr:`~tornadodrone.env.records.Onboard.frames`."""
+    ticks = max(1, round(physics_hz / ESTIMATOR_HZ))
+    return mocap_lag_ticks(physics_hz, real) // ticks + 1
 
 
 # ------------------------------------------------------------------ per-episode draws (numpy)
@@ -132,23 +151,13 @@ def draw_episode(seeds: np.ndarray, real) -> dict[str, np.ndarray]:
     }
 
 
-def disturbance_step(state: np.ndarray, seeds: np.ndarray, step_k: np.ndarray, dt_s: float, real) -> None:
-    """Advance the Ornstein-Uhlenbeck force/torque disturbance ``state`` (n, 6) [N, N m] by ``dt_s`` in place.
-
-    Stationary std ``force_noise_n`` per force axis and ``torque_noise_nm`` per torque axis,
-    correlation time ``disturbance_tau_s``; draws keyed by (episode seed, policy step).
-    """
-    if real.force_noise_n == 0.0 and real.torque_noise_nm == 0.0:
-        return
-    a = math.exp(-dt_s / real.disturbance_tau_s)
-    b = math.sqrt(1.0 - a * a)
-    sigma = (real.force_noise_n,) * 3 + (real.torque_noise_nm,) * 3
-    for j in range(6):
-        state[:, j] = a * state[:, j] + b * sigma[j] * rng.normal(seeds, step_k, 130 + j)
-
-
 def stationary_disturbance(seeds: np.ndarray, real) -> np.ndarray:
-    """A first draw of the disturbance (k, 6) from its stationary distribution."""
+    """A first draw of the coloured disturbance (k, 6) [N, N m] from its stationary distribution.
+
+    After it, the kernel advances the Ornstein-Uhlenbeck process once per policy step
+    (:func:`disturbance_step`): stationary std ``force_noise_n`` per force axis and
+    ``torque_noise_nm`` per torque axis, correlation time ``disturbance_tau_s``.
+    """
     sigma = np.array((real.force_noise_n,) * 3 + (real.torque_noise_nm,) * 3)
     return sigma * np.stack([rng.normal(seeds, 0, 140 + j) for j in range(6)], axis=1)
 
@@ -174,6 +183,15 @@ def normal(seed, counter, stream):
     u1 = uniform(seed, counter, stream)
     u2 = uniform(seed, counter, stream + 7919)
     return math.sqrt(-2.0 * math.log1p(-u1)) * math.cos(_TWO_PI * u2)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def normal_pair(seed, counter, stream):
+    """Two independent standard normals from one Box-Muller pair: ``(normal(...), its sine twin)``."""
+    u1 = uniform(seed, counter, stream)
+    u2 = uniform(seed, counter, stream + 7919)
+    r = math.sqrt(-2.0 * math.log1p(-u1))
+    return r * math.cos(_TWO_PI * u2), r * math.sin(_TWO_PI * u2)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -203,40 +221,58 @@ def predict_update(est, i, ax, ay, az, mx, my, mz, fuse, OB):
 def estimator_tick(i, tick, B, OB, px, py, pz, vx, vy, vz):
     """The estimator's work on physics tick ``tick`` of drone ``i`` (true state ``p*``, ``v*``).
 
-    Every tick the true position enters the mocap ring; every ``period_ticks`` ticks the IMU is
-    synthesised and the filter predicts and fuses the frame of ``mocap_latency`` ago (the ring's
-    oldest slot). ``B`` is the :class:`~tornadodrone.env.records.Onboard` record.
+    A mocap frame is the pose ``lag_ticks`` before the predict that fuses it: it is taken on the
+    ticks ``tick + lag`` that are a multiple of the period, into the ring ``B.frames``. Every
+    ``period_ticks`` ticks the IMU is synthesised and the filter predicts and fuses the frame
+    taken ``lag`` ticks ago. One integer modulo per tick. ``B`` is the
+    :class:`~tornadodrone.env.records.Onboard` record.
     """
-    ring = B.mocap_ring
-    K = ring.shape[1]
-    s = tick % K
-    ring[i, s, 0], ring[i, s, 1], ring[i, s, 2] = px, py, pz
-    if tick % int(OB.period_ticks) != 0:
+    P, L = int(OB.period_ticks), int(OB.lag_ticks)
+    frames = B.frames
+    m = (tick + L) % P
+    if m == 0:  # the pose that the predict L ticks from now will fuse
+        s = ((tick + L) // P) % frames.shape[1]
+        frames[i, s, 0], frames[i, s, 1], frames[i, s, 2] = px, py, pz
+    if m != L % P:  # not a predict tick (tick % P != 0)
         return
     seed = B.seed[i]
     T = OB.period_s
-    ax = (vx - B.vel_prev[i, 0]) / T + B.acc_bias[i, 0]
-    ay = (vy - B.vel_prev[i, 1]) / T + B.acc_bias[i, 1]
-    az = (vz - B.vel_prev[i, 2]) / T + B.acc_bias[i, 2]
     if tick == 0:  # no period behind the first tick: the drone starts at rest in the estimate's eyes
         ax, ay, az = B.acc_bias[i, 0], B.acc_bias[i, 1], B.acc_bias[i, 2]
+    else:
+        ax = (vx - B.vel_prev[i, 0]) / T + B.acc_bias[i, 0]
+        ay = (vy - B.vel_prev[i, 1]) / T + B.acc_bias[i, 1]
+        az = (vz - B.vel_prev[i, 2]) / T + B.acc_bias[i, 2]
     B.vel_prev[i, 0], B.vel_prev[i, 1], B.vel_prev[i, 2] = vx, vy, vz
-    sd = OB.acc_noise_mps2
-    if sd > 0.0:
-        ax += sd * normal(seed, tick, STREAM_ACC)
-        ay += sd * normal(seed, tick, STREAM_ACC + 1)
-        az += sd * normal(seed, tick, STREAM_ACC + 2)
+    s = (tick // P) % frames.shape[1]
+    mx = frames[i, s, 0] + B.mocap_bias[i, 0]
+    my = frames[i, s, 1] + B.mocap_bias[i, 1]
+    mz = frames[i, s, 2] + B.mocap_bias[i, 2]
+    sd, sj = OB.acc_noise_mps2, OB.mocap_jitter_m
+    if sd > 0.0 or sj > 0.0:
+        n0, n1 = normal_pair(seed, tick, STREAM_SENSORS)
+        n2, n3 = normal_pair(seed, tick, STREAM_SENSORS + 1)
+        n4, n5 = normal_pair(seed, tick, STREAM_SENSORS + 2)
+        ax, ay, az = ax + sd * n0, ay + sd * n1, az + sd * n2
+        mx, my, mz = mx + sj * n3, my + sj * n4, mz + sj * n5
     fuse = OB.mocap_dropout <= 0.0 or uniform(seed, tick, STREAM_DROPOUT) >= OB.mocap_dropout
-    o = (tick + 1) % K  # the oldest slot: the position of K - 1 ticks ago
-    mx = ring[i, o, 0] + B.mocap_bias[i, 0]
-    my = ring[i, o, 1] + B.mocap_bias[i, 1]
-    mz = ring[i, o, 2] + B.mocap_bias[i, 2]
-    sj = OB.mocap_jitter_m
-    if sj > 0.0:
-        mx += sj * normal(seed, tick, STREAM_MOCAP)
-        my += sj * normal(seed, tick, STREAM_MOCAP + 1)
-        mz += sj * normal(seed, tick, STREAM_MOCAP + 2)
     predict_update(B.est, i, ax, ay, az, mx, my, mz, fuse, OB)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def disturbance_step(i, tick, n_ticks, dt_s, B, OB):
+    """Advance drone ``i``'s Ornstein-Uhlenbeck disturbance ``B.disturbance[i]`` over a policy step of
+    ``n_ticks`` physics steps of ``dt_s``, starting at physics tick ``tick`` (which keys its draws)."""
+    a = math.exp(-n_ticks * dt_s / OB.dist_tau_s)
+    b = math.sqrt(1.0 - a * a)
+    d, seed = B.disturbance, B.seed[i]
+    for k in range(3):
+        z0, z1 = normal_pair(seed, tick, STREAM_DISTURBANCE + k)
+        j = 2 * k
+        sj0 = OB.force_sigma_n if j < 3 else OB.torque_sigma_nm
+        sj1 = OB.force_sigma_n if j + 1 < 3 else OB.torque_sigma_nm
+        d[i, j] = a * d[i, j] + b * sj0 * z0
+        d[i, j + 1] = a * d[i, j + 1] + b * sj1 * z1
 
 
 # ------------------------------------------------------------------ battery

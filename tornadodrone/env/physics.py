@@ -94,7 +94,7 @@ def _advance(lo, hi, n_ticks, kind, LA, LP):
     cmd_rpm, motors_on = A.motors
     cs = A.ctrl
     pad_pos, pad_vel, pad_rot, jet_origin, jet_dir, jet_rpm = A.pad
-    ext_force, ext_torque, wind_force = A.wind
+    ext_force, wind_force = A.wind
     ev = A.events
     status, crash_code, dwell_s = ev.status, ev.crash_code, ev.dwell_s
     meas_ring, sp_ring, vel_alpha = A.delay
@@ -104,9 +104,12 @@ def _advance(lo, hi, n_ticks, kind, LA, LP):
     dt = ph.dt_s
     estimated = OB.estimator_on > 0.0  # the controller flies on the onboard estimate
     tilted = OB.tilt_on > 0.0  # thrust-axis tilt and per-rotor spread
-    est = B.est
+    disturbed = OB.dist_on > 0.0  # the coloured force and torque
+    est, dist = B.est, B.disturbance
     for i in range(lo, hi):
         sensed = meas_ring.shape[1] > 1 or vel_alpha[i] < 1.0
+        if disturbed:
+            onboard.disturbance_step(i, tick[i], n_ticks[i], dt, B, OB)
         for _ in range(n_ticks[i]):
             px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
             vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
@@ -123,21 +126,17 @@ def _advance(lo, hi, n_ticks, kind, LA, LP):
             tx, ty, tz, tyaw = sp_pos[i, 0], sp_pos[i, 1], sp_pos[i, 2], sp_yaw[i]
             if radio_delay:
                 tx, ty, tz, tyaw = delay.setpoint(i, tick[i], tx, ty, tz, tyaw, sp_ring)
+            # What the controller believes: the onboard estimate, or the truth.
+            bx, by, bz, bvx, bvy, bvz = px, py, pz, vx, vy, vz
             if estimated:
                 onboard.estimator_tick(i, tick[i], B, OB, px, py, pz, vx, vy, vz)
+                bx, by, bz, bvx, bvy, bvz = est[i, 0], est[i, 1], est[i, 2], est[i, 3], est[i, 4], est[i, 5]
             if motors_on[i]:
-                if estimated:
-                    c = controllers.command(
-                        kind, tick[i], Pc, cs, i, tx, ty, tz, tyaw,
-                        est[i, 0], est[i, 1], est[i, 2], est[i, 3], est[i, 4], est[i, 5], q, R, wx, wy, wz,
-                        cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3],
-                    )  # fmt: skip
-                else:
-                    c = controllers.command(
-                        kind, tick[i], Pc, cs, i, tx, ty, tz, tyaw,
-                        px, py, pz, vx, vy, vz, q, R, wx, wy, wz,
-                        cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3],
-                    )  # fmt: skip
+                c = controllers.command(
+                    kind, tick[i], Pc, cs, i, tx, ty, tz, tyaw,
+                    bx, by, bz, bvx, bvy, bvz, q, R, wx, wy, wz,
+                    cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3],
+                )  # fmt: skip
                 cmd_rpm[i, 0], cmd_rpm[i, 1], cmd_rpm[i, 2], cmd_rpm[i, 3] = c
                 r0, r1, r2, r3 = _motor_lag(c, rpm[i, 0], rpm[i, 1], rpm[i, 2], rpm[i, 3], Pc.motor_lag)
             else:
@@ -153,14 +152,14 @@ def _advance(lo, hi, n_ticks, kind, LA, LP):
             if tilted:  # the thrust axis leans from body z: a tilt about body y pushes +x, about body x pushes -y
                 dbx += thrust * B.thrust_tilt[i, 1]
                 dby -= thrust * B.thrust_tilt[i, 0]
-            tau_x += ext_torque[i, 0]
-            tau_y += ext_torque[i, 1]
-            tau_z += ext_torque[i, 2]
             ext = (ext_force[i, 0], ext_force[i, 1], ext_force[i, 2])
             jet_o = (jet_origin[i, 0], jet_origin[i, 1], jet_origin[i, 2])
             jet_d = (jet_dir[i, 0], jet_dir[i, 1], jet_dir[i, 2])
             wfx, wfy, wfz = _wind(px, py, pz, ext, pad_p, Rp, jet_o, jet_d, jet_rpm[i], ph)
             wind_force[i, 0], wind_force[i, 1], wind_force[i, 2] = wfx, wfy, wfz
+            if disturbed:  # turbulence: a world-frame force (not wind: wind_force leaves it out) and a body torque
+                wfx, wfy, wfz = wfx + dist[i, 0], wfy + dist[i, 1], wfz + dist[i, 2]
+                tau_x, tau_y, tau_z = tau_x + dist[i, 3], tau_y + dist[i, 4], tau_z + dist[i, 5]
 
             # --- integrate ------------------------------------------------------------------
             px, py, pz, vx, vy, vz = dynamics.integrate_translation(

@@ -69,8 +69,7 @@ class PadArrays(NamedTuple):
 class WindArrays(NamedTuple):
     """External forces."""
 
-    ext_force: np.ndarray  # (n, 3) [N, world] training wind and disturbance, held over a policy step (input)
-    ext_torque: np.ndarray  # (n, 3) [N m, body] disturbance torque, held over a policy step (input)
+    ext_force: np.ndarray  # (n, 3) [N, world] training wind, held over a policy step (input)
     force: np.ndarray  # (n, 3) [N, world] total wind (ext + jet) of the last physics step (output)
 
 
@@ -104,12 +103,13 @@ class Onboard(NamedTuple):
     """The drone's own state and errors (:mod:`tornadodrone.env.onboard`); unused while its stages are off."""
 
     est: np.ndarray  # (n, 6) [m, m/s, world] onboard position and velocity estimate
-    mocap_ring: np.ndarray  # (n, K, 3) [m, world] true positions, one per tick: the mocap frames in flight
+    frames: np.ndarray  # (n, K, 3) [m, world] the mocap frames in flight, one per estimator period
     vel_prev: np.ndarray  # (n, 3) [m/s, world] true velocity at the last estimator period (IMU synthesis)
     acc_bias: np.ndarray  # (n, 3) [m/s^2] accelerometer bias
     mocap_bias: np.ndarray  # (n, 3) [m] mocap origin bias
     thrust_tilt: np.ndarray  # (n, 2) sine of the thrust axis' tilt about body x and y
     rotor_gain: np.ndarray  # (n, 4) rotor-speed factor of each rotor's thrust spread
+    disturbance: np.ndarray  # (n, 6) [N world, N m body] coloured force and torque, held over a policy step
     seed: np.ndarray  # (n,) uint64 episode seed: the kernel's noise streams
 
 
@@ -227,8 +227,8 @@ def arrays_from_leaves(L):
     """:class:`WorldArrays` from the :func:`leaves` of one (controller state between fixed parts)."""
     return WorldArrays(
         DroneState(*L[0:7]), Airframe(*L[7:10]), Setpoint(*L[10:12]), Motors(*L[12:14]),
-        controllers.state_from_leaves(L[14:-29]), PadArrays(*L[-29:-23]), WindArrays(*L[-23:-20]),
-        Events(*L[-20:-11]), DelayLines(*L[-11:-8]), Onboard(*L[-8:]),
+        controllers.state_from_leaves(L[14:-29]), PadArrays(*L[-29:-23]), WindArrays(*L[-23:-21]),
+        Events(*L[-21:-12]), DelayLines(*L[-12:-9]), Onboard(*L[-9:]),
     )  # fmt: skip
 
 
@@ -236,6 +236,6 @@ def arrays_from_leaves(L):
 def params_from_leaves(L):
     """:class:`WorldParams` from the :func:`leaves` of one."""
     return WorldParams(
-        PhysicsParams(*L[0:15]), ContactParams(*L[15:31]), OnboardParams(*L[31:42]),
-        controllers.params_from_leaves(L[42:]),
+        PhysicsParams(*L[0:15]), ContactParams(*L[15:31]), OnboardParams(*L[31:47]),
+        controllers.params_from_leaves(L[47:]),
     )

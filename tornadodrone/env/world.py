@@ -59,7 +59,7 @@ def rot_to_quat(R: np.ndarray) -> np.ndarray:
 # World attributes that :meth:`World.arrays` puts into the kernel's records.
 _RECORD_ATTRS = frozenset(
     "pos quat vel omega rpm t_s tick mass kf km target target_yaw rpm_cmd motors_on ctrl_state pad jet_origin "
-    "jet_dir jet_rpm ext_force ext_torque wind_force status crash_code dwell_s td_pos td_rel_vel td_tilt td_offset "
+    "jet_dir jet_rpm ext_force wind_force status crash_code dwell_s td_pos td_rel_vel td_tilt td_offset "
     "td_time rest_offset delay_lines onboard".split()
 )
 
@@ -110,7 +110,6 @@ class World:
         self.kf = np.full(n, cf.KF_N_PER_RPM2)
         self.km = np.full(n, cf.KM_NM_PER_RPM2)
         self.ext_force = z(n, 3)
-        self.ext_torque = z(n, 3)
         self.jet_origin, self.jet_dir = z(n, 3), z(n, 3)
         self.jet_rpm = z(n)
         self.status = np.zeros(n, dtype=np.int8)
@@ -137,14 +136,12 @@ class World:
         self.delay_lines = delay.make_lines(self.n, self.latency_ticks, self.command_latency_ticks, alpha)
         self.pad_vel_estimator = estimation.PadVelocityEstimator(self.n, real.pad_velocity_tau_s)
         n = self.n
-        mocap_ticks = delay.ticks(real.mocap_latency_s, cfg.physics_hz) if real.onboard_estimator else 0
         self.onboard = records.Onboard(
-            est=np.zeros((n, 6)), mocap_ring=np.zeros((n, mocap_ticks + 1, 3)), vel_prev=np.zeros((n, 3)),
-            acc_bias=np.zeros((n, 3)), mocap_bias=np.zeros((n, 3)), thrust_tilt=np.zeros((n, 2)),
-            rotor_gain=np.ones((n, 4)), seed=self.episode_seed,
+            est=np.zeros((n, 6)), frames=np.zeros((n, onboard.frame_slots(cfg.physics_hz, real), 3)),
+            vel_prev=np.zeros((n, 3)), acc_bias=np.zeros((n, 3)), mocap_bias=np.zeros((n, 3)),
+            thrust_tilt=np.zeros((n, 2)), rotor_gain=np.ones((n, 4)), disturbance=np.zeros((n, 6)),
+            seed=self.episode_seed,
         )  # fmt: skip
-        self.disturbance = np.zeros((n, 6))  # [N, N m] the coloured force and torque disturbance
-
     def _make_params(self, cut_motors: bool) -> records.WorldParams:
         cfg = self.cfg
         land, imp = cfg.landing, cfg.wind.impeller
@@ -216,7 +213,6 @@ class World:
         self.td_rel_vel[idx] = 0.0
         self.wind_force[idx] = 0.0
         self.ext_force[idx] = 0.0
-        self.ext_torque[idx] = 0.0
         self.step_k[idx] = 0
         self.windy[idx] = wind.draw_windy(seeds, cfg.wind.training)
         origin, direction = wind.impeller_geometry(cfg.wind.impeller)
@@ -252,9 +248,9 @@ class World:
             getattr(b, name)[idx] = value
         b.est[idx, :3] = self.pos[idx]
         b.est[idx, 3:] = self.vel[idx]
-        b.mocap_ring[idx] = self.pos[idx, None, :]
+        b.frames[idx] = self.pos[idx, None, :]
         b.vel_prev[idx] = self.vel[idx]
-        self.disturbance[idx] = onboard.stationary_disturbance(seeds, real)
+        b.disturbance[idx] = onboard.stationary_disturbance(seeds, real)
 
     def _reset_sensing(self, idx: np.ndarray) -> None:
         """Rings of drones ``idx`` hold the start state and setpoint; pad-velocity estimates start over."""
@@ -293,7 +289,7 @@ class World:
             ctrl=self.ctrl_state,
             pad=records.PadArrays(self.pad.pos, self.pad.vel, self.pad.rot, self.jet_origin, self.jet_dir,
                                   self.jet_rpm),
-            wind=records.WindArrays(self.ext_force, self.ext_torque, self.wind_force),
+            wind=records.WindArrays(self.ext_force, self.wind_force),
             events=records.Events(self.status, self.crash_code, self.dwell_s, self.td_pos, self.td_rel_vel,
                                   self.td_tilt, self.td_offset, self.td_time, self.rest_offset),
             delay=self.delay_lines,
@@ -303,11 +299,6 @@ class World:
     def _begin_policy_step(self) -> None:
         padlib.update_pad(self.pad, self.t_s, 1.0 / self.cfg.policy_hz, self.episode_seed, self.cfg.pad)
         self.ext_force[:] = wind.training_force(self.episode_seed, self.step_k, self.windy, self.cfg.wind.training)
-        real = self.cfg.realism
-        if real.force_noise_n > 0.0 or real.torque_noise_nm > 0.0:
-            onboard.disturbance_step(self.disturbance, self.episode_seed, self.step_k, 1.0 / self.cfg.policy_hz, real)
-            self.ext_force += self.disturbance[:, :3]
-            self.ext_torque[:] = self.disturbance[:, 3:]
 
     def step(self, target_pos: np.ndarray) -> None:
         """One policy step: the onboard controller (``controller_id``) flies the drones to ``target_pos`` (n, 3) [m]."""
