@@ -127,3 +127,15 @@ def test_our_estimator_on_a_flights_own_sensors_lags_as_the_logged_estimate(flig
     assert (late["ours_vs_logged_xy_mm"] < 40).all()  # within centimetres of what the drone computed
     ours = replay_estimator(flights[0].log, 0.016)
     assert np.isfinite(ours[[c for c in ours.columns if c.startswith("est_")]].to_numpy()).all()
+
+
+def test_a_log_that_starts_in_the_air_replays_from_its_first_row(flights):
+    log = flights[0].log
+    start = rp.find_start(log)
+    airborne = log.iloc[start.k0 + 100 :].reset_index(drop=True)  # as `tornado fly` logs: from the agent's take-over
+    s = rp.find_start(airborne)
+    assert s.k0 == 0 and s.rest_z_m == pytest.approx(start.rest_z_m, abs=0.01)  # it rests where it landed
+    grounded = log.copy()
+    grounded[list(fl.MOTOR_COLUMNS)] = 0.0
+    with pytest.raises(ValueError, match="never took off"):
+        rp.find_start(grounded)

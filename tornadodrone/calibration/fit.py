@@ -104,6 +104,10 @@ def load_flights(paths: Sequence[Path]) -> list[Flight]:
     flights = []
     for f in files:
         log = fl.read_flight(f)
+        try:
+            rp.find_start(log)
+        except ValueError as exc:
+            raise BadInputError(f"{f}: {exc}") from None
         m = fl.flight_metrics(log, f.name)
         if m.did_not_climb:
             continue

@@ -41,13 +41,20 @@ class Start:
 
 
 def find_start(log: pd.DataFrame) -> Start:
-    """The first row after take-off: motors on and the drone ``TAKEOFF_CLEARANCE_M`` above its rest."""
+    """The first row after take-off: motors on and the drone ``TAKEOFF_CLEARANCE_M`` above its rest.
+
+    A log that starts on the floor (NanoBench) rests first; one that starts in the air (``tornado
+    fly`` logs from when the agent takes over) starts at its first row and rests where it landed,
+    its last rows. Raises ``ValueError`` when neither gives a take-off.
+    """
     z = log["pz"].to_numpy()
-    rest_z = float(np.median(z[: max(5, min(50, len(z) // 10))]))
     motors = log[[f"motor_motor_m{j}" for j in range(1, 5)]].to_numpy().max(axis=1)
+    head = max(5, min(50, len(z) // 10))
+    in_air = motors[0] > 0 and z[0] > float(np.median(z[-head:])) + TAKEOFF_CLEARANCE_M
+    rest_z = float(np.median(z[-head:] if in_air else z[:head]))
     airborne = np.flatnonzero((motors > 0) & (z > rest_z + TAKEOFF_CLEARANCE_M))
     if len(airborne) == 0:
-        raise ValueError("the drone never left the floor")
+        raise ValueError("the drone never took off: no row with the motors on above its resting height")
     return Start(int(airborne[0]), rest_z)
 
 
