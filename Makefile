@@ -5,13 +5,13 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples test test-busy lint bench demo clean
+.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q $(TORCH)
-	$(BIN)/pip install -q -e '.[test,sweep,video]'
+	$(BIN)/pip install -q -e '.[test,sweep,video,docs]'
 	touch $@
 
 setup: $(BIN)/.installed
@@ -32,9 +32,19 @@ cflib-examples: setup
 # 6 min against 99 in 6.8 min with one thread each).
 PYTEST_WORKERS ?= 2
 PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+# The docs site (mkdocs.yml): the pages in docs/ and the API reference from the docstrings. --strict makes a
+# warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
+# mkdocs-material's end-of-life banner, printed on every build.
+MKDOCS := env NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q -d build/site
 test: setup vrpn cflib-examples
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
+	$(MKDOCS)
 	$(PYTEST)
+
+# The inner loop: lint and the tests not marked slow (no VRPN feeder or cflib examples needed).
+test-fast: setup
+	$(BIN)/ruff check tornadodrone tests benchmarks scripts
+	env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -m "not slow" -n $(PYTEST_WORKERS)
 
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
 # a test that waits on a sleep or a wall-clock window instead of an event fails here.
@@ -44,6 +54,11 @@ test-busy: setup vrpn cflib-examples
 
 lint: setup
 	$(BIN)/ruff check tornadodrone tests benchmarks scripts
+
+# The docs site into build/site (open build/site/index.html); `mkdocs serve` rebuilds it live.
+docs: setup
+	$(MKDOCS)
+	@echo "docs: build/site/index.html"
 
 bench: setup vrpn
 	$(BIN)/python benchmarks/bench_world.py

@@ -77,7 +77,7 @@ env:
     latency_s: 0.0
     mass_rand: 0.0
     motor_rand: 0.0
-    latency_model: extrapolate   # extrapolate: x - latency_s * dx/dt (old); delay: a true delay (physics-rate ring)
+    latency_model: extrapolate   # extrapolate: x - latency_s * dx/dt; delay: a true delay (physics-rate ring)
     command_latency_s: 0.0       # radio: the onboard controller flies the setpoint sent this long ago
     pad_velocity: truth          # truth, or mocap: finite differences of measured pad positions + low-pass
     pad_velocity_tau_s: 0.05     # the low-pass's time constant (flight's 50 ms)

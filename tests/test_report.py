@@ -58,15 +58,15 @@ def test_tables_have_the_rows_and_match_episode_data(runs, tmp_path):
 
     ep = pd.read_csv(runs / "baseline" / "lmpl-wd-8500" / "episodes.csv")
     k, n = int((ep["outcome"] == "success").sum()), len(ep)
-    assert value("ekf-pid", "LMPL-WD-8500", "success_rate") == pytest.approx(k / n)
+    assert value("baseline: ekf-pid", "LMPL-WD-8500", "success_rate") == pytest.approx(k / n)
     lo, hi = wilson_interval(k, n)
-    assert value("ekf-pid", "LMPL-WD-8500", "success_rate", "ci_low") == pytest.approx(lo)
-    assert value("ekf-pid", "LMPL-WD-8500", "success_rate", "ci_high") == pytest.approx(hi)
+    assert value("baseline: ekf-pid", "LMPL-WD-8500", "success_rate", "ci_low") == pytest.approx(lo)
+    assert value("baseline: ekf-pid", "LMPL-WD-8500", "success_rate", "ci_high") == pytest.approx(hi)
     assert value("paper EKF+PID", "SPL", "success_rate") == pytest.approx(0.8)
     spl = pd.read_csv(runs / "baseline" / "spl" / "episodes.csv")
     offsets = spl.loc[spl["outcome"] == "success", "touchdown_offset_cm"]
-    assert value("ekf-pid", "SPL", "precision_mean_cm") == pytest.approx(offsets.mean())
-    assert value("ekf-pid", "SPL", "precision_mean_cm", "ci_low") < offsets.mean()
+    assert value("baseline: ekf-pid", "SPL", "precision_mean_cm") == pytest.approx(offsets.mean())
+    assert value("baseline: ekf-pid", "SPL", "precision_mean_cm", "ci_low") < offsets.mean()
     assert {"wind_recognition_x_wind", "velocity_correlation_median"} <= set(res["metric"])
     t1 = (out / "table1_success.md").read_text()
     assert "LMPL-WD-8500" in t1 and "paper EKF+PID %" in t1
@@ -193,7 +193,7 @@ def test_runs_sharing_a_folder_name_stay_apart_and_a_run_given_twice_is_refused(
     res = CliRunner().invoke(app, ["report", str(a), str(b), "--out", str(tmp_path / "rep")])
     assert res.exit_code == 0, res.output
     md = (tmp_path / "rep" / "table1_success.md").read_text()
-    assert "(a/agent)" in md and "(b/agent)" in md
+    assert "| a/agent: agent success %" in md and "| b/agent: agent success %" in md
     twice = CliRunner().invoke(app, ["report", str(a), str(a), "--out", str(tmp_path / "rep2")])
     assert twice.exit_code == 2 and "given twice" in twice.output
 

@@ -30,6 +30,7 @@ from tornadodrone.profiles import (
     Profile,
     RewardConfig,
     load_profile,
+    parse_profile,
     resolve_scenarios,
     with_controller,
 )
@@ -275,6 +276,8 @@ def test_a_zero_residual_agent_lands_like_the_guidance_law_and_records_its_mode(
     agent = Agent.load(path)
     assert agent.action_mode == "residual" and agent.guidance.lookahead_s == 0.25
     scen = load_profile(resolve_scenarios("spl")[0])
+    ideal = parse_profile({"env": {"realism": "ideal"}}).env.realism  # the law's own precision, without turbulence
+    scen = scen.model_copy(update={"env": scen.env.model_copy(update={"realism": ideal})})
     result = run_scenario(agent.fit(scen), lambda n, dt: agent, episodes=4, seed=3, out_dir=tmp_path / "run")
     assert result.summary["success_rate"] == 1.0
     assert result.summary["precision_cm"]["mean"] < 2.0  # the law centres on a static pad

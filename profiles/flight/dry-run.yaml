@@ -11,7 +11,7 @@ flight:
   start_height_m: 1.2        # take off here, then the agent takes over
   takeoff_s: 2.0
   setpoint_hz: 100.0
-  touchdown_height_m: 0.02   # touching: a resting cf2x's centre is 1.25 cm above the pad top (0.035 fired in ground effect, 3.5-4.5 cm up)
+  touchdown_height_m: 0.02   # touching [m]: a resting cf2x's centre is 1.25 cm up; in ground effect it floats at 3.5-4.5 cm
   land_s: 2.0
   safety:
     connect_timeout_s: 5.0

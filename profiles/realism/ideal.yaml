@@ -1,4 +1,4 @@
-# The ideal drone: the sim-to-real gaps of sensing and the plant that the scenarios always had
+# The ideal drone: the sim-to-real gaps of sensing and the plant that `calibrated` starts from
 # (mocap noise, observation and radio latency, mass and motor spread, pad velocity from mocap),
 # but the onboard controller flies on the true state, nothing of the drone's own disturbs it,
 # and touchdown cuts the motors at first contact. Kept for comparison with `calibrated`.

@@ -24,13 +24,12 @@ evaluation:
   episodes: 100
   seed: 1
 baseline:                  # the section's own constants (the defaults) fly with dsl
-  crazyflie_pid:           # tuned for crazyflie-pid (round 6): the radius measured from the pad 0.05 s ahead, not
-    lookahead_s: 0.55      # from the aim point; first at 300 episodes per motion family, seed 5, of the best of a
-    descend_radius_m: 0.1  # 60-episode grid (results/issue12/round6/ baseline_dla.txt, baseline_check.txt): success
-    descend_radius_speed_s: 0.0    # 0.9967 at 2.06 cm; round 4's (lookahead 0.5, radius 0.1 + 0.45 s x speed
-    descend_lookahead_s: 0.05      # from the aim point): 0.9958 at 2.24 cm
+  crazyflie_pid:           # replace them under crazyflie-pid: grid-tuned for it on a tuning seed (docs/controllers.md)
+    lookahead_s: 0.55      # aim over where the filter puts the pad this far ahead [s]
+    descend_radius_m: 0.1  # descend only within this horizontal distance of the pad [m] ...
+    descend_radius_speed_s: 0.0    # ... a fixed radius, not growing with the pad's speed [s]
+    descend_lookahead_s: 0.05      # ... measured from the pad this far ahead, not from the aim point [s]
     descend_step_m: 0.15
-    final_push_m: 0.2     # round 10: 5, 10, 20, 30 cm, the rest as above, 200 episodes per family, seed 7
-    max_step_speed_s: 0.8 # round 11: the step cap 0.3 m + 0.8 s x pad speed (0.25/0.3 m x 0-1.5 s, the rest as above, seed 7)
-    settle_speed_mps: 0.3 # round 13: over a still pad, descend once under 0.3 m/s relative to it (off, 0.05-0.5 m/s;
-                          # 200 episodes, seed 7, on spl-ctl, chase and both spl-wd: 1.805 cm, off 1.806)
+    final_push_m: 0.2     # below final_height_m, aim this far under the pad top [m]: a shorter ground-effect float
+    max_step_speed_s: 0.8 # step cap 0.3 m + this x pad speed [s]: the firmware PID trails its target by ~0.5 s x speed
+    settle_speed_mps: 0.3 # over a still pad, descend only once slower than this relative to it [m/s]

@@ -1,11 +1,11 @@
 # The paper's training table (TornadoDrone, Table I), as written: TD3, MlpPolicy, lr 1e-4,
 # buffer 1e6, batch 100, learning starts 100, ReLU, 512-512-256-128, Adam, 20 s episodes,
-# 5 M initial steps on one environment. It runs as written; at the ~41-77 gradient steps/s
-# this machine manages for that net it needs about a day (see README).
+# 5 M initial steps on one environment. It runs as written, but that net at one environment
+# needs about a day on 2 CPU cores (docs/agent.md).
 name: paper-td3
 seed: 0
 env:
-  controller: dsl          # the agent was trained on the DSL PID at 240 Hz; crazyflie-pid: issue 12 retrains
+  controller: dsl          # the DSL PID at 240 Hz; tornado.yaml trains on crazyflie-pid
   policy_hz: 30
   episode_s: 20.0
   action_scale_m: 0.1

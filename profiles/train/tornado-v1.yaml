@@ -1,24 +1,23 @@
-# The first bundled agent's recipe (round 1; tests/data/tornado-v1.safetensors, 800 k steps in 34 min):
-# DSL PID, offset actions. The bundled agent is now tornado.yaml's.
+# The first bundled agent's recipe (its actor: tests/data/tornado-v1.safetensors, a test fixture):
+# DSL PID, offset actions. The bundled agent is tornado.yaml's.
 # Differences from the paper (paper-td3.yaml) and why:
-#   - net 256-256 instead of 512-512-256-128: ~5x more gradient steps per second on a CPU,
-#     which matters more than width within an hour;
+#   - net 256-256 instead of 512-512-256-128: several times more gradient steps per second on a
+#     CPU, which matters more than width within an hour;
 #   - 32 batched envs with 8 gradient steps per VecEnv step (4 env steps per gradient step),
-#     batch 128 (~90-110 gradient steps/s on 1 thread), lr 1e-3: the paper's 5 M steps at one
-#     env would take a day;
+#     batch 128, lr 1e-3: the paper's 5 M steps at one env would take a day;
 #   - action_scale_m 0.25 instead of 0.1: with the DSL PID (P 0.4, D 0.2) a target 0.1 m ahead
 #     caps the drone at ~0.2 m/s, below the pad's 0.46 m/s; 0.25 m allows ~0.5 m/s;
 #   - reward: zeta 0.5 and a time penalty of 0.2 inside the tanh, because with hovering free
-#     (zeta 0.2, no time penalty) TD3 settled on hovering above the pad until the time-out
-#     (0 % success after 200 k steps); precision_weight 0.8 scales the success bonus down with
-#     the touchdown offset, because a flat bonus gave landings anywhere on the pad (~10 cm);
+#     (zeta 0.2, no time penalty) TD3 settles on hovering above the pad until the time-out;
+#     precision_weight 0.8 scales the success bonus down with the touchdown offset, because
+#     a flat bonus pays landings anywhere on the pad;
 #   - all pad-motion families, the paper's random force, a randomised impeller, and the
-#     scenarios' realism (noise, latency, mass and motor randomisation) in every episode mix;
+#     a light realism (mocap noise, latency, mass and motor randomisation) in every episode mix;
 #   - exploration noise 0.2.
 name: tornado-v1
 seed: 1
 env:
-  controller: dsl          # the agent was trained on the DSL PID at 240 Hz; crazyflie-pid: issue 12 retrains
+  controller: dsl          # this agent flies the DSL PID at 240 Hz; tornado.yaml trains on crazyflie-pid
   policy_hz: 30
   action_scale_m: 0.25
   pad:

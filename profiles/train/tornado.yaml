@@ -1,18 +1,18 @@
-# The bundled agent's recipe (issue 12): TD3 on the controller a real flight uses, as a residual
-# on the baseline's guidance law. <= 60 min per seed on 2 CPU cores (measured in README).
-# Differences from the paper (paper-td3.yaml) and why, measured on this machine:
-#   - controller crazyflie-pid (the firmware's PID at 1 kHz with rotor lag) and the scenarios' full
-#     realism (true 10 ms delay, 5 ms radio, pad velocity from mocap, lagged noisy velocity
-#     estimate), mass within +-15 %: what a real flight flies, so what eval measures;
+# The bundled agent's recipe: TD3 on the controller a real flight uses, as a residual on the
+# baseline's guidance law. About half an hour per seed on 2 CPU cores (docs/agent.md).
+# Differences from the paper (paper-td3.yaml) and why:
+#   - controller crazyflie-pid (the firmware's PID at 1 kHz with rotor lag) and the sensing and
+#     radio gaps of profiles/realism/ideal.yaml (true 10 ms delay, 5 ms radio, pad velocity from
+#     mocap, lagged noisy velocity estimate), mass within +-15 %: close to what a real flight flies;
 #   - action_mode residual (action 0 = the baseline's guidance law fed by the observation) with
-#     action_scale_m 0.1 and zero_init_actor, instead of an offset from the drone: the first bundled
-#     agent (tornado-v1.yaml, offset 0.25 m) landed 4-6 cm off where the baseline landed 0.5-4 cm off;
-#     the law alone matches the baseline (same success and offsets, 100 episodes, seed 1);
-#   - guidance lookahead 0.45 s (the baseline's tuning: 0.3): with the firmware PID's position gain
-#     the drone trails a moving target by ~v/2 s; 0.45 s centres the landings (law alone, 60 episodes:
-#     LMPL 3.3 cm against 6.6 cm) but times out more often, which the residual learns to fix;
+#     action_scale_m 0.1 and zero_init_actor, instead of an offset from the drone: the law alone
+#     lands like the baseline, so training starts from a policy that lands, and an offset agent
+#     (tornado-v1.yaml) lands further off than the baseline;
+#   - guidance lookahead 0.45 s (the plain law's: 0.3): with the firmware PID's position gain the
+#     drone trails a moving target by ~0.5 s x speed; 0.45 s centres the landings but times out
+#     more often, which the residual learns to fix;
 #   - observation clip ranges 1 m / 1 m/s instead of 3 m / 3 m/s: the guidance law does the long
-#     approach, the network needs resolution near the pad (SPL 1.7 cm against 2.4 cm, 250 k steps);
+#     approach, the network needs resolution near the pad;
 #   - chase episodes mixed in: half of the linear pads run straight away for 3 s first;
 #   - reward: zeta 0.5 and a time penalty 0.2 (landing pays), the success bonus falls to 0 over the
 #     first 8 cm of offset (precision_scale_m, weight 1.0) and being off-centre within 0.3 m above the
@@ -20,15 +20,11 @@
 #   - net 256-256, 32 envs, 8 gradient steps per VecEnv step, batch 256, lr 3e-4, exploration noise
 #     0.1 (1 cm), learning from 5 k steps: the paper's 512-512-256-128 at 5 M steps would take a day.
 # After training, the recipe's last step tunes the guidance law under the network on the selection
-# seed: `python scripts/tune_guidance.py RUN/final.safetensors OUT` (round 6: left as trained, seeds
-# 1-4 land 93.4-99.9 % on that seed; tuned, each meets issue 12's success bars at 500 episodes; round 7
-# adds the horizontal residual's scale to its grid; round 8 searches it last, 21 settings: seed 5 took
-# 27.0 min of training and 6.3 min of tuning; round 12's grid adds the growing step cap, the push and the
-# height residual's scale over a still pad, 81 settings; round 13's the settle over a still pad and the
-# 0.1-0.15 m/s still-pad gate, at most 99 settings: 7-10 min per seed with two at a time and
-# OPENBLAS_NUM_THREADS=1; round 14's a third stage, the turn gate with the step cap (now also 0.8 s)
-# and the push, and its rule prefers, among tied successes, the law closer than the baseline on more
-# scenarios: at most 145 settings, 13-16 min per seed two at a time).
+# seed, since one law does not fit every seed:
+#   python scripts/tune_guidance.py RUN/final.safetensors OUT
+# a staged grid of at most 145 settings (the law; then the residual's scales and the settle over a
+# still pad; then the turn gate with the step cap and the push), ranked by success, then by how many
+# scenarios land closer than the baseline, then by mean offset (docs/agent.md).
 name: tornado
 seed: 1
 env:

@@ -2,6 +2,8 @@
 
 ``results.csv`` (``--format csv``) holds every number of the tables in long format (run,
 scenario, metric, value, ci_low, ci_high); the ``table*.md`` files are the wide tables to read.
+``comparison.md`` / ``comparison.csv`` set each eval run against each baseline run, per scenario
+(present when the report has both kinds).
 ``animations/<scenario>.gif`` is one short replay per scenario (the first run that has it).
 """
 
@@ -9,6 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
+
+import pandas as pd
 
 from tornadodrone.profiles import load_profile
 from tornadodrone.report import figures, paper, replay, tables
@@ -18,13 +23,47 @@ REPORT_GIF_FRAMES = 12  # per scenario: small and quick (about 0.2 s per frame t
 REPORT_GIF_PX = (288, 288)
 REPORT_GIF_FPS = 4.0
 
+
+class Table(NamedTuple):
+    """One table of the report: ``<stem>.md`` and a section of report.md."""
+
+    stem: str
+    title: str
+    make: Callable[[list[EvalRun]], pd.DataFrame]
+    show: Callable[[pd.DataFrame], pd.DataFrame] | None = None  # numbers -> text; set: also writes <stem>.csv
+    applies: Callable[[list[EvalRun]], bool] | None = None  # None: always
+    note: str = ""  # a paragraph under the table
+
+
 TABLES = [
-    ("table1_success", "Table I: landing success rate", tables.success_table),
-    ("table2_precision", "Table II: landing precision", tables.precision_table),
-    ("table3_precision_wind", "Table III: landing precision with wind disturbance", tables.precision_wind_table),
-    ("table4_velocity_correlation", "Table IV: drone vs pad velocity correlation", tables.correlation_table),
-    ("table5_wind_recognition", "Wind recognition: Pearson(actual, predicted position)", tables.wind_recognition_table),
-]
+    Table("comparison", "Agent vs baseline: paired difference per scenario", tables.comparison_table,
+          show=tables.comparison_display, applies=tables.has_comparison, note=tables.COMPARISON_NOTE),
+    Table("table1_success", "Table I: landing success rate", tables.success_table),
+    Table("table2_precision", "Table II: landing precision", tables.precision_table),
+    Table("table3_precision_wind", "Table III: landing precision with wind disturbance", tables.precision_wind_table),
+    Table("table4_velocity_correlation", "Table IV: drone vs pad velocity correlation", tables.correlation_table,
+          note="A simulated still pad (SPL and its wind variants) does not move, so its runs have no row."),
+    Table("table5_wind_recognition", "Wind recognition: Pearson(actual, predicted position)",
+          tables.wind_recognition_table, note=paper.WIND_RECOGNITION_TEXT),
+]  # fmt: skip
+
+
+def _per_scenario(value: object) -> str:
+    """A run.json field that is one value or ``{scenario: value}``, as text (``8``; ``SPL 8, LMPL 4``)."""
+    if isinstance(value, dict):
+        if value and len({str(v) for v in value.values()}) == 1:
+            return str(next(iter(value.values())))
+        return ", ".join(f"{k} {v}" for k, v in value.items()) or "not recorded"
+    if isinstance(value, list | tuple):
+        return ", ".join(str(v) for v in value) or "not recorded"
+    return "not recorded" if value is None else str(value)
+
+
+def run_line(run: EvalRun) -> str:
+    """The header line of one run: name, kind, controller, realism, evaluation seed, episodes per scenario."""
+    return (f"- `{run.name}`: {run.kind}, controller {run.controller}, realism {run.realism or 'not recorded'}, "
+            f"evaluation seed {_per_scenario(run.meta.get('seed'))}, "
+            f"episodes per scenario {_per_scenario(run.meta.get('episodes'))}")  # fmt: skip
 
 
 def _slug(name: str) -> str:
@@ -81,20 +120,21 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     md = ["# TornadoDrone report", "", f"Runs: {', '.join(f'`{r.folder}`' for r in loaded)}", ""]
-    for r in evals:
-        md.append(f"- `{r.name}`: {r.kind}, controller {r.controller}, realism {r.realism or 'not recorded'}")
+    md += [run_line(r) for r in evals]
+    md += [f"- `{train_names[id(r)]}`: training run" for r in trains]
     md += ["", f"Reference columns: {paper.NOTE}.", ""]
-    if evals:
-        for stem, title, make in TABLES:
-            df = make(evals)
-            text = tables.to_markdown(df)
-            if "md" in formats:
-                (out_dir / f"{stem}.md").write_text(f"## {title}\n\n{text}")
-            md += [f"## {title}", "", text]
-            if stem == "table4_velocity_correlation":
-                md += ["A simulated still pad (SPL and its wind variants) does not move, so its runs have no row.", ""]
-            if stem == "table5_wind_recognition":
-                md += [paper.WIND_RECOGNITION_TEXT, ""]
+    for table in TABLES if evals else []:
+        if table.applies is not None and not table.applies(evals):
+            continue
+        df = table.make(evals)
+        text = tables.to_markdown(table.show(df) if table.show else df)
+        if "md" in formats:
+            (out_dir / f"{table.stem}.md").write_text(f"## {table.title}\n\n{text}")
+        if table.show and "csv" in formats:
+            df.to_csv(out_dir / f"{table.stem}.csv", index=False)
+        md += [f"## {table.title}", "", text]
+        if table.note:
+            md += [table.note, ""]
     if evals and "csv" in formats:
         tables.tidy_results(evals).to_csv(out_dir / "results.csv", index=False)
         md += ["All numbers in long format (run, scenario, metric, value, ci_low, ci_high): `results.csv`.", ""]
@@ -105,12 +145,13 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
         for name, sc in run.scenarios.items():
             slug = f"{_slug(run.name)}_{name.lower()}"
             for kind, make in (("trajectory", figures.trajectory_figure), ("velocity", figures.velocity_figure)):
-                p = make(sc, fig_dir / f"{kind}_{slug}.png")
+                p = make(sc, fig_dir / f"{kind}_{slug}.png", run.label)
                 md.append(f"![{name} {kind} ({run.label})](figures/{p.name})")
         p = figures.wind_recognition_figure(run, fig_dir / f"wind_recognition_{_slug(run.name)}.png")
         md.append(f"![wind recognition ({run.label})](figures/{p.name})")
     for run in trains:
-        p = figures.training_figure(run, fig_dir / f"training_{_slug(train_names[id(run)])}.png")
+        p = figures.training_figure(run, fig_dir / f"training_{_slug(train_names[id(run)])}.png",
+                                    train_names[id(run)])  # fmt: skip
         md.append(f"![training ({train_names[id(run)]})](figures/{p.name})")
     cfg_source = trains[0].folder if trains else next(iter(evals[0].scenarios.values())).folder if evals else None
     cfg = load_profile(cfg_source / "profile.yaml").env if cfg_source else None

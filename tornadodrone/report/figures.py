@@ -34,8 +34,16 @@ def representative_episode(sc: ScenarioRun) -> int:
     return int(ok[0]) if len(ok) else 0
 
 
-def trajectory_figure(sc: ScenarioRun, path: Path) -> Path:
-    """3-D and top-down trajectory of one episode: drone blue, pad red, impeller green, touchdown x."""
+def _titled(sc: ScenarioRun, run_label: str) -> str:
+    """``run, SCENARIO`` for a figure title (just the scenario without a run label)."""
+    return f"{run_label}, {sc.name}" if run_label else sc.name
+
+
+def trajectory_figure(sc: ScenarioRun, path: Path, run_label: str = "") -> Path:
+    """3-D and top-down trajectory of one episode: drone blue, pad red, impeller green, touchdown x.
+
+    ``run_label`` (the run's :attr:`EvalRun.label`) names the run in the title and the drone's legend entry.
+    """
     tr = sc.traces()
     i = representative_episode(sc)
     a = tr["active"][:, i]
@@ -45,9 +53,10 @@ def trajectory_figure(sc: ScenarioRun, path: Path) -> Path:
     fig = plt.figure(figsize=(11, 5))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
-    ax3.plot(*drone.T, color=DRONE, label="drone")
+    drone_name = f"drone ({run_label})" if run_label else "drone"
+    ax3.plot(*drone.T, color=DRONE, label=drone_name)
     ax3.plot(*pad.T, color=PAD, label="pad top centre")
-    ax2.plot(drone[:, 0], drone[:, 1], color=DRONE, label="drone")
+    ax2.plot(drone[:, 0], drone[:, 1], color=DRONE, label=drone_name)
     ax2.plot(pad[:, 0], pad[:, 1], color=PAD, label="pad top centre")
     if imp.rpm > 0 or imp.rpm_range:
         origin, _ = wind.impeller_geometry(imp)
@@ -65,24 +74,24 @@ def trajectory_figure(sc: ScenarioRun, path: Path) -> Path:
     ax2.set_ylabel("y [m]")
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.legend(loc="best", fontsize=8)
-    fig.suptitle(f"{sc.name}: episode {i} ({row['outcome']})")
+    fig.suptitle(f"{_titled(sc, run_label)}, episode {i} ({row['outcome']})")
     return save_figure(fig, path)
 
 
-def velocity_figure(sc: ScenarioRun, path: Path) -> Path:
-    """Drone and pad velocity per axis over time for one episode."""
+def velocity_figure(sc: ScenarioRun, path: Path, run_label: str = "") -> Path:
+    """Drone and pad velocity [m/s] per axis over time [s] for one episode; ``run_label`` names the run."""
     tr = sc.traces()
     i = representative_episode(sc)
     a = tr["active"][:, i]
     t = tr["t_s"][a]
     fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
     for k, ax in enumerate(axes):
-        ax.plot(t, tr["drone_vel"][a, i, k], color=DRONE, label="drone")
+        ax.plot(t, tr["drone_vel"][a, i, k], color=DRONE, label=f"drone ({run_label})" if run_label else "drone")
         ax.plot(t, tr["pad_vel"][a, i, k], color=PAD, label="pad")
         ax.set_ylabel(f"v{'xyz'[k]} [m/s]")
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{sc.name}: velocities, episode {i}")
+    fig.suptitle(f"{_titled(sc, run_label)}, velocities, episode {i} ({sc.episodes.iloc[i]['outcome']})")
     return save_figure(fig, path)
 
 
@@ -111,8 +120,8 @@ def wind_recognition_figure(run: EvalRun, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def training_figure(run: TrainRun, path: Path) -> Path:
-    """Mean training-episode reward and length vs steps (paper Figs. 5-6)."""
+def training_figure(run: TrainRun, path: Path, name: str = "") -> Path:
+    """Mean training-episode reward and length vs steps (paper Figs. 5-6); titled ``name`` (default the folder's)."""
     p = run.progress.dropna(subset=["mean_reward"])
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     if p.empty:  # no training episode ended yet: say so rather than draw empty axes
@@ -132,7 +141,7 @@ def training_figure(run: TrainRun, path: Path) -> Path:
         ax3.plot(run.evals["steps"], run.evals["mean"], "k--o", ms=3, label="eval success")
         ax3.set_ylabel("eval success")
         ax3.set_ylim(0, 1)
-    fig.suptitle(f"Training: {run.folder.name}")
+    fig.suptitle(f"Training: {name or run.folder.name}")
     return save_figure(fig, path)
 
 

@@ -6,7 +6,7 @@ training run folder (``progress.csv``, ``evals.csv``) is read here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
@@ -32,13 +32,18 @@ class EvalRun:
     scenarios: dict[str, ScenarioRun]
     name: str = ""  # unique among the runs of one report (see :func:`unique_names`); the folder's name by default
     realism: str = ""  # the realism the run flew (run.json)
+    meta: dict = field(default_factory=dict)  # run.json as written: seed, episodes, ...
 
     def __post_init__(self) -> None:
         self.name = self.name or self.folder.name
 
     @property
     def label(self) -> str:
-        return f"{self.controller} ({self.name})"
+        """How tables and figures name the run: its name, plus ``: controller`` when the name is not the controller.
+
+        Unique among the runs of a report because the names are.
+        """
+        return self.name if self.name == self.controller else f"{self.name}: {self.controller}"
 
 
 def unique_names(folders: list[Path]) -> list[str]:
@@ -85,4 +90,4 @@ def load_run(folder: Path) -> EvalRun | TrainRun:
         evals = _read_csv(folder / "evals.csv", ["steps", "mean"]) if (folder / "evals.csv").exists() else None
         return TrainRun(folder, progress, evals)
     run = runfolder.read_run(folder)
-    return EvalRun(folder, run.kind, run.controller, run.scenarios, realism=run.realism)
+    return EvalRun(folder, run.kind, run.controller, run.scenarios, realism=run.realism, meta=run.meta)

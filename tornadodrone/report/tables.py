@@ -130,6 +130,209 @@ def wind_recognition_table(runs: list[EvalRun]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0  # each interval draws from a fresh numpy default_rng(BOOTSTRAP_SEED): reproducible, order-free
+BOOTSTRAP_CHUNK = 4_000_000  # resampled values held in memory at once (32 MB of float64)
+
+
+def _resampled_means(v: np.ndarray, rng: np.random.Generator, resamples: int) -> np.ndarray:
+    """Means of ``resamples`` bootstrap resamples of ``v`` (drawn with replacement, same size): (resamples,)."""
+    n = len(v)
+    rows = max(1, BOOTSTRAP_CHUNK // max(n, 1))
+    means = [v[rng.integers(0, n, size=(min(rows, resamples - start), n))].mean(axis=1)
+             for start in range(0, resamples, rows)]  # fmt: skip
+    return np.concatenate(means)
+
+
+def paired_bootstrap_ci(diff: np.ndarray, resamples: int = BOOTSTRAP_RESAMPLES, level: float = 0.95,
+                        seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:  # fmt: skip
+    """Percentile bootstrap interval of the mean of per-pair differences ``diff`` (units of ``diff``).
+
+    The pairs are resampled with replacement, ``resamples`` times; NaN bounds for fewer than 2 pairs.
+    """
+    d = np.asarray(diff, dtype=float)
+    if len(d) < 2:
+        return (math.nan, math.nan)
+    means = _resampled_means(d, np.random.default_rng(seed), resamples)
+    lo, hi = np.percentile(means, [50 * (1 - level), 50 * (1 + level)])
+    return (float(lo), float(hi))
+
+
+def unpaired_bootstrap_ci(a: np.ndarray, b: np.ndarray, resamples: int = BOOTSTRAP_RESAMPLES, level: float = 0.95,
+                          seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:  # fmt: skip
+    """Percentile bootstrap interval of ``mean(a) - mean(b)``, each sample resampled on its own.
+
+    NaN bounds when either sample has fewer than 2 values.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if len(a) < 2 or len(b) < 2:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    means = _resampled_means(a, rng, resamples) - _resampled_means(b, rng, resamples)
+    lo, hi = np.percentile(means, [50 * (1 - level), 50 * (1 + level)])
+    return (float(lo), float(hi))
+
+
+def winner(lo: float, hi: float, lower_wins: bool) -> str:
+    """``agent``, ``baseline`` or ``tie`` from the interval of agent - baseline; ``n/a`` without an interval.
+
+    A side wins only where the interval excludes zero: for a lower-is-better metric (offset) an
+    interval below zero is the agent's, for a higher-is-better one (success) an interval above zero.
+    """
+    if math.isnan(lo) or math.isnan(hi):
+        return "n/a"
+    if hi < 0:
+        return "agent" if lower_wins else "baseline"
+    if lo > 0:
+        return "baseline" if lower_wins else "agent"
+    return "tie"
+
+
+def _keyed(ep: pd.DataFrame) -> pd.DataFrame:
+    """``ep`` with a ``pair_key`` column: the episode seed, plus its occurrence count when a seed repeats."""
+    seed = ep["seed"].astype(str)
+    return ep.assign(pair_key=seed + "#" + ep.groupby(seed).cumcount().astype(str))
+
+
+def pair_episodes(agent: pd.DataFrame, baseline: pd.DataFrame) -> pd.DataFrame:
+    """Episodes of two runs that share an episode seed, one row per pair (columns suffixed ``_a`` / ``_b``).
+
+    The same episode seed draws the same episode (pad motion, wind, start), so each pair flew one
+    episode. Episodes of runs pooled over several evaluation seeds pair the same way; an empty
+    frame means the runs share no episode.
+    """
+    cols = ["pair_key", "seed", "outcome", "touchdown_offset_cm"]
+    return _keyed(agent)[cols].merge(_keyed(baseline)[cols], on="pair_key", suffixes=("_a", "_b"))
+
+
+COMPARISON_COLUMNS = [
+    "scenario", "agent_run", "baseline_run", "pairing", "agent_episodes", "baseline_episodes",
+    "agent_success_pct", "baseline_success_pct", "success_diff_pp", "success_diff_ci_low", "success_diff_ci_high",
+    "success_winner", "agent_landed", "baseline_landed", "agent_offset_cm", "baseline_offset_cm", "offset_diff_cm",
+    "offset_diff_ci_low", "offset_diff_ci_high", "winner",
+]  # fmt: skip
+
+
+def _landed(ep: pd.DataFrame) -> np.ndarray:
+    ok = (ep["outcome"] == "success").to_numpy() & ep["touchdown_offset_cm"].notna().to_numpy()
+    return ep["touchdown_offset_cm"].to_numpy(float)[ok]
+
+
+def compare_episodes(agent: pd.DataFrame, baseline: pd.DataFrame) -> dict:
+    """One scenario, agent against baseline, from the two runs' ``episodes.csv`` frames.
+
+    Paired by episode seed where the runs share seeds (episodes without a partner are left out);
+    otherwise unpaired. Success [%] and its difference [percentage points] over the compared
+    episodes; touchdown offset [cm] and its difference over the pairs where both landed (unpaired:
+    over each run's own landings). Differences are agent - baseline, with 95 % percentile
+    bootstrap intervals; ``winner`` (offset, lower wins) and ``success_winner`` name a side only
+    where the interval excludes zero.
+    """
+    pairs = pair_episodes(agent, baseline)
+    if len(pairs):
+        ok_a = (pairs["outcome_a"] == "success").to_numpy()
+        ok_b = (pairs["outcome_b"] == "success").to_numpy()
+        off_a = pairs["touchdown_offset_cm_a"].to_numpy(float)
+        off_b = pairs["touchdown_offset_cm_b"].to_numpy(float)
+        both = ok_a & ok_b & ~np.isnan(off_a) & ~np.isnan(off_b)
+        d_success = 100.0 * (ok_a.astype(float) - ok_b.astype(float))
+        d_offset = off_a[both] - off_b[both]
+        n = len(pairs)
+        pairing = "by seed" if n == len(agent) == len(baseline) else f"by seed ({n} of {len(agent)} / {len(baseline)})"
+        row = {"pairing": pairing, "agent_episodes": n, "baseline_episodes": n,
+               "agent_success_pct": 100.0 * ok_a.mean(), "baseline_success_pct": 100.0 * ok_b.mean(),
+               "success_diff_pp": float(d_success.mean()),
+               "agent_landed": int(both.sum()), "baseline_landed": int(both.sum()),
+               "agent_offset_cm": float(off_a[both].mean()) if both.any() else math.nan,
+               "baseline_offset_cm": float(off_b[both].mean()) if both.any() else math.nan,
+               "offset_diff_cm": float(d_offset.mean()) if both.any() else math.nan}  # fmt: skip
+        s_lo, s_hi = paired_bootstrap_ci(d_success)
+        o_lo, o_hi = paired_bootstrap_ci(d_offset)
+    else:
+        ok_a = 100.0 * (agent["outcome"] == "success").to_numpy(float)
+        ok_b = 100.0 * (baseline["outcome"] == "success").to_numpy(float)
+        land_a, land_b = _landed(agent), _landed(baseline)
+        mean_a = float(land_a.mean()) if len(land_a) else math.nan
+        mean_b = float(land_b.mean()) if len(land_b) else math.nan
+        row = {"pairing": "unpaired (no shared episode seed)", "agent_episodes": len(ok_a),
+               "baseline_episodes": len(ok_b),
+               "agent_success_pct": float(ok_a.mean()) if len(ok_a) else math.nan,
+               "baseline_success_pct": float(ok_b.mean()) if len(ok_b) else math.nan,
+               "agent_landed": len(land_a), "baseline_landed": len(land_b),
+               "agent_offset_cm": mean_a, "baseline_offset_cm": mean_b, "offset_diff_cm": mean_a - mean_b}  # fmt: skip
+        row["success_diff_pp"] = row["agent_success_pct"] - row["baseline_success_pct"]
+        s_lo, s_hi = unpaired_bootstrap_ci(ok_a, ok_b)
+        o_lo, o_hi = unpaired_bootstrap_ci(land_a, land_b)
+    row.update(success_diff_ci_low=s_lo, success_diff_ci_high=s_hi, success_winner=winner(s_lo, s_hi, False),
+               offset_diff_ci_low=o_lo, offset_diff_ci_high=o_hi, winner=winner(o_lo, o_hi, True))  # fmt: skip
+    return row
+
+
+def has_comparison(runs: list[EvalRun]) -> bool:
+    """True when the runs hold at least one eval run and one baseline run."""
+    kinds = {r.kind for r in runs}
+    return {"eval", "baseline"} <= kinds
+
+
+def comparison_table(runs: list[EvalRun]) -> pd.DataFrame:
+    """Agent against baseline: one row per scenario both runs have and per (eval run, baseline run) pair.
+
+    Numbers, not text (see :func:`compare_episodes` for each column and its unit; the columns are
+    :data:`COMPARISON_COLUMNS`); :func:`comparison_display` turns it into the markdown table.
+    """
+    agents = [r for r in runs if r.kind == "eval"]
+    baselines = [r for r in runs if r.kind == "baseline"]
+    rows = []
+    for name in _scenarios(runs):
+        for a in agents:
+            for b in baselines:
+                if name in a.scenarios and name in b.scenarios:
+                    row = compare_episodes(a.scenarios[name].episodes, b.scenarios[name].episodes)
+                    rows.append({"scenario": name, "agent_run": a.label, "baseline_run": b.label, **row})
+    return pd.DataFrame(rows, columns=COMPARISON_COLUMNS)
+
+
+def _interval(value: float, lo: float, hi: float, nd: int) -> str:
+    if math.isnan(value):
+        return ""
+    sign = f"{value:+.{nd}f}"
+    return sign if math.isnan(lo) else f"{sign} [{lo:+.{nd}f}, {hi:+.{nd}f}]"
+
+
+def _counts(a: int, b: int) -> str:
+    return str(a) if a == b else f"{a} / {b}"
+
+
+def comparison_display(df: pd.DataFrame) -> pd.DataFrame:
+    """The comparison table as text for markdown: each difference with its 95 % interval in brackets."""
+    rows = []
+    for _, r in df.iterrows():
+        rows.append({
+            "scenario": r["scenario"], "agent": r["agent_run"], "baseline": r["baseline_run"], "pairing": r["pairing"],
+            "episodes": _counts(r["agent_episodes"], r["baseline_episodes"]),
+            "agent success %": _fmt(r["agent_success_pct"], 1),
+            "baseline success %": _fmt(r["baseline_success_pct"], 1),
+            "success diff pp [95% CI]": _interval(r["success_diff_pp"], r["success_diff_ci_low"],
+                                                  r["success_diff_ci_high"], 1),
+            "success winner": r["success_winner"],
+            "landed": _counts(r["agent_landed"], r["baseline_landed"]),
+            "agent offset cm": _fmt(r["agent_offset_cm"]), "baseline offset cm": _fmt(r["baseline_offset_cm"]),
+            "offset diff cm [95% CI]": _interval(r["offset_diff_cm"], r["offset_diff_ci_low"],
+                                                 r["offset_diff_ci_high"], 2),
+            "winner": r["winner"],
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+COMPARISON_NOTE = (
+    f"Differences are agent - baseline: success in percentage points, touchdown offset in cm over the episodes "
+    f"both landed. Episodes are paired by episode seed (the same seed flies the same episode); the interval is a "
+    f"95 % percentile bootstrap over the pairs ({BOOTSTRAP_RESAMPLES} resamples; where `pairing` says unpaired, "
+    f"over each run's episodes on their own). `winner` (offset, lower wins) "
+    f"and `success winner` name a side only where the interval excludes zero, else tie."
+)
+
+
 def to_markdown(df: pd.DataFrame) -> str:
     """A GitHub markdown table (no extra dependency); a sentence when there is nothing to tabulate."""
     if df.empty:
