@@ -699,3 +699,61 @@ def test_emulate_on_port_0_listens_on_a_free_port_and_sigterm_is_exit_0(tmp_path
     finally:
         proc.kill()
     assert proc.returncode == 0 and "Traceback" not in out + err, (proc.returncode, err)
+
+
+# --- run files that are not what they claim ------------------------------------------------------
+def _one_run(tmp_path):
+    from tornadodrone.ekf import EkfPidBaseline
+    from tornadodrone.evaluation.suite import run_suite
+    from tornadodrone.profiles import load_profile, resolve_scenarios
+
+    prof = load_profile(resolve_scenarios("spl")[0])
+    run_suite([prof], lambda p: (lambda n, dt: EkfPidBaseline(n, dt, p.baseline)), "baseline", tmp_path / "run", 2, 1)
+    return tmp_path / "run"
+
+
+@pytest.mark.slow
+def test_a_named_pipe_a_deep_json_and_a_lying_npz_are_one_line_each(tmp_path):
+    import json as _json
+    import os
+
+    import numpy as np
+
+    from tornadodrone.runfolder import RunFolderError, read_run
+
+    run = _one_run(tmp_path)
+    summary = run / "spl" / "summary.json"
+    summary.unlink()
+    os.mkfifo(summary)  # a reader that opened it would wait forever
+    with pytest.raises(RunFolderError, match="not a regular file"):
+        read_run(run)
+    summary.unlink()
+    summary.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(RunFolderError, match="nested too deeply|not valid JSON"):
+        read_run(run)
+    summary.write_text(_json.dumps({"episodes": 2}))
+    import io
+    import zipfile
+
+    traces = run / "spl" / "traces.npz"
+    member = io.BytesIO()  # a 12-byte array whose header claims 12 GB, in a zip with a correct CRC
+    np.lib.format.write_array_header_1_0(member, {"descr": "<f4", "fortran_order": False,
+                                                  "shape": (1_000_000_000, 1, 3)})  # fmt: skip
+    member.write(np.zeros(3, np.float32).tobytes())
+    with zipfile.ZipFile(traces, "a") as z:
+        z.writestr("huge.npy", member.getvalue())
+    sc = read_run(run).scenarios["SPL"]
+    with pytest.raises(RunFolderError, match="claims"):
+        sc.traces()
+
+
+def test_check_refuses_to_overwrite_its_own_input(tmp_path):
+    from typer.testing import CliRunner
+
+    from tornadodrone.cli import app
+
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("# my notes\nname: mine\n")
+    r = CliRunner().invoke(app, ["check", str(mine), "--resolved", str(mine)])
+    assert r.exit_code == 2 and "is the profile being checked" in r.stderr
+    assert mine.read_text() == "# my notes\nname: mine\n"

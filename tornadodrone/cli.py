@@ -158,6 +158,8 @@ def check(
     """Validate a profile (a sweep profile too); print its name and task, or one line naming the bad field (exit 2)."""
     try:
         profile = resolve_profile(profile)
+        if resolved is not None and Path(str(profile)).resolve() == Path(resolved).resolve():
+            _fail(f"--resolved {resolved}: is the profile being checked; write the resolved form elsewhere")
         data = read_yaml_file(profile)
         if isinstance(data, dict) and "base" in data:  # a sweep profile: its own fields, then its base's
             _check_sweep(data, Path(str(profile)), resolved)

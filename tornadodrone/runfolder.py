@@ -114,12 +114,27 @@ def strict_json(data: Any) -> str:
     return json.dumps(_jsonable(data), indent=2, allow_nan=False)
 
 
+MAX_JSON_BYTES = 64 << 20  # a run's JSON files are kilobytes; anything this large is not ours
+
+
+def regular_file(path: Path) -> Path:
+    """``path`` if it is a regular file (a pipe or a device would block a read); raises :class:`RunFolderError`."""
+    if path.exists() and not path.is_file():
+        raise RunFolderError(f"{path}: not a regular file")
+    return path
+
+
 def _read_json(path: Path, strict: bool = True) -> dict:
     """A JSON object from ``path``; ``strict``: refuse NaN and Infinity (folders older than the schema have them)."""
     try:
+        regular_file(path)
+        if path.exists() and path.stat().st_size > MAX_JSON_BYTES:
+            raise RunFolderError(f"{path}: larger than {MAX_JSON_BYTES >> 20} MiB: not a run file")
         data = json.loads(path.read_text(), parse_constant=_no_constant if strict else None)
     except FileNotFoundError:
         raise RunFolderError(f"{path}: missing") from None
+    except RecursionError:
+        raise RunFolderError(f"{path}: not valid JSON (nested too deeply)") from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise RunFolderError(f"{path}: not valid JSON ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):
@@ -203,8 +218,9 @@ class ScenarioFolder:
 
     def traces(self) -> dict[str, np.ndarray]:
         """Every array of ``traces.npz``, shapes checked against the episodes."""
-        path = self.folder / "traces.npz"
+        path = regular_file(self.folder / "traces.npz")
         try:
+            _check_npz_sizes(path)
             with np.load(path, allow_pickle=False) as data:
                 out = {k: data[k] for k in data.files}
         except FileNotFoundError:
@@ -262,8 +278,23 @@ def with_optional_columns(episodes: pd.DataFrame) -> pd.DataFrame:
     return episodes
 
 
+def _check_npz_sizes(path: Path) -> None:
+    """Refuse an ``.npz`` whose arrays claim more bytes than their members hold (read before any allocation)."""
+    with zipfile.ZipFile(path) as z:
+        for info in z.infolist():
+            with z.open(info) as f:
+                version = np.lib.format.read_magic(f)
+                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else (
+                    np.lib.format.read_array_header_2_0)  # fmt: skip
+                shape, _, dtype = read_header(f)  # the header only
+                claimed = int(np.prod(shape, dtype=np.float64)) * dtype.itemsize
+                if claimed > info.file_size:
+                    raise ValueError(f"{info.filename} claims {claimed} bytes in a {info.file_size}-byte member")
+
+
 def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
     """Read and check one ``episodes.csv`` (columns, outcomes, numeric columns, row count)."""
+    regular_file(path)
     try:
         df = pd.read_csv(path, keep_default_na=True)
     except FileNotFoundError:
