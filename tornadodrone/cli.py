@@ -198,7 +198,7 @@ def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke r
     for col in ("what", "N", "rate", "unit"):
         table.add_column(col, justify="right" if col in ("N", "rate") else "left")
     for r in results:
-        table.add_row(r.name, str(r.n), f"{r.rate:,.0f}", r.unit)
+        table.add_row(r.name, str(r.n), f"{r.rate:.2f}" if r.unit.startswith("ratio") else f"{r.rate:,.0f}", r.unit)
     console.print(table)
 
 
