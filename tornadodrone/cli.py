@@ -417,9 +417,9 @@ def calibrate(
 ) -> None:
     """Replay real flights in the world and compare them, figure by figure; --fit fits the realism to them.
 
-    Every flight's logged setpoints are flown from the real drone's state just after take-off. The
-    table gives medians over flights of tracking error, jitter, onboard estimate against Vicon, battery
-    and the landing (touchdown and rest offsets from the held setpoint), real against simulated.
+    Each flight's logged setpoints fly again from the real drone's state just after take-off.
+
+    The table: medians over flights of tracking error, jitter, estimate error and lag, battery and landing offsets.
     """
     import yaml
 
