@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tornadodrone.calibration import flightlog as fl
 from tornadodrone.calibration.flightlog import (
     COLUMNS,
     ESTIMATE_COLUMNS,
@@ -386,3 +387,12 @@ def test_flight_metrics_refuses_a_frame_without_the_columns_or_a_flight():
         grounded[c] = 0.0
     with pytest.raises(BadInputError, match="grounded: the motors never run"):
         flight_metrics(grounded, "grounded")
+
+
+def test_a_log_longer_than_any_flight_is_refused_without_reading_it_all(tmp_path, monkeypatch):
+    src = fl.read_flight(DATA / "B2_circle_slow_rep1.csv.gz")
+    path = tmp_path / "long.csv"
+    src.to_csv(path, index=False)
+    monkeypatch.setattr(fl, "MAX_ROWS", 300)
+    with pytest.raises(BadInputError, match="long.csv: more than 300 rows"):
+        fl.read_flight(path)

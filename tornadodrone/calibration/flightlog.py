@@ -74,6 +74,7 @@ COLUMNS: tuple[str, ...] = (
 """Columns a flight log must have (others are kept but not used)."""
 
 MIN_ROWS = 200  # fewer samples than this (2 s at 100 Hz) is not a flight
+MAX_ROWS = 720_000  # two hours at 100 Hz: a longer log is refused (a gzip bomb is read no further than this)
 MOTORS_ON_PWM = 1000.0  # mean motor command [PWM] above which the motors count as running
 HIGH_FRACTION = 0.5  # tracking needs a setpoint height >= this fraction of the highest setpoint height
 NEAR_HEIGHT_M = 0.10  # tracking starts once |pz - setpoint z| is within this [m]
@@ -145,11 +146,14 @@ def read_flight(path: Path | str) -> pd.DataFrame:
     if not p.is_file():
         raise BadInputError(f"{where}: not a file")
     try:
-        df = pd.read_csv(p, compression="gzip" if name.endswith(".gz") else None, low_memory=False)
+        df = pd.read_csv(p, compression="gzip" if name.endswith(".gz") else None, low_memory=False,
+                         nrows=MAX_ROWS + 1)  # fmt: skip
     except pd.errors.EmptyDataError:
         raise BadInputError(f"{where}: empty file") from None
     except (OSError, EOFError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
         raise BadInputError(f"{where}: cannot read it as CSV ({_one_line(exc)})") from None
+    if len(df) > MAX_ROWS:
+        raise BadInputError(f"{where}: more than {MAX_ROWS} rows: not one flight")
     out = _check_frame(df, where)
     out["t"] = out["t"] - out["t"].iloc[0]
     return out.reset_index(drop=True)
