@@ -52,8 +52,7 @@ def estimator_check(flights, mocap_latency_s: float) -> pd.DataFrame:
     for f in flights:
         ours = replay_estimator(f.log, mocap_latency_s)
         m = fl.flight_metrics(ours, f.name)
-        t = f.log["t"].to_numpy()
-        sel = (t >= f.metrics.track_start_s) & (t <= f.metrics.track_end_s)
+        sel = fl.tracking_mask(f.log, f.metrics)
         d = np.hypot(ours.loc[sel, "est_stateEstimate_x"] - f.log.loc[sel, "est_stateEstimate_x"],
                      ours.loc[sel, "est_stateEstimate_y"] - f.log.loc[sel, "est_stateEstimate_y"])  # fmt: skip
         rows.append({"flight": f.name, "ours_vs_logged_xy_mm": 1000 * float(d.mean()) if sel.any() else math.nan,

@@ -176,11 +176,6 @@ def loss(comparison: Comparison) -> float:
     return total
 
 
-def _track_mask(df: pd.DataFrame, m: fl.FlightMetrics) -> np.ndarray:
-    t = df["t"].to_numpy()
-    return (t >= m.track_start_s) & (t <= m.track_end_s)
-
-
 def measure_payload(flights: list[Flight], realism: RealismConfig, *, seed: int = 0,
                     motor_tau_s: float | None = None) -> float:  # fmt: skip
     """The payload [kg] whose hover command matches the real one (see the module docstring)."""
@@ -188,9 +183,9 @@ def measure_payload(flights: list[Flight], realism: RealismConfig, *, seed: int 
                      motor_tau_s=motor_tau_s)  # fmt: skip
     ratios = []
     for f, s in zip(flights, bare, strict=True):
-        real_cmd = f.log.loc[_track_mask(f.log, f.metrics), list(fl.MOTOR_COLUMNS)].to_numpy().mean()
+        real_cmd = f.log.loc[fl.tracking_mask(f.log, f.metrics), list(fl.MOTOR_COLUMNS)].to_numpy().mean()
         sm = fl.flight_metrics(s)
-        sim_cmd = s.loc[_track_mask(s, sm), list(fl.MOTOR_COLUMNS)].to_numpy().mean()
+        sim_cmd = s.loc[fl.tracking_mask(s, sm), list(fl.MOTOR_COLUMNS)].to_numpy().mean()
         if np.isfinite(real_cmd) and sim_cmd > 0:
             ratios.append(real_cmd / sim_cmd)
     return float(np.clip(cf.MASS_KG * (np.median(ratios) - 1.0), 0.0, 0.03)) if ratios else 0.0
@@ -207,7 +202,7 @@ def measure_battery(flights: list[Flight]) -> tuple[float, float]:
         if not math.isfinite(m.vbat_start_v):
             continue
         cmd = log[list(fl.MOTOR_COLUMNS)].to_numpy().mean(axis=1)
-        hover = np.median(cmd[_track_mask(log, m)])
+        hover = np.median(cmd[fl.tracking_mask(log, m)])
         load = np.where(cmd > fl.MOTORS_ON_PWM, cmd / hover, 0.0)
         dt = np.gradient(log["t"].to_numpy())
         used = np.cumsum(load * dt)

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
+from tornadodrone.env.world import quat_to_rpy
 from tornadodrone.errors import BadInputError
 
 MOTOR_COLUMNS: tuple[str, ...] = ("motor_motor_m1", "motor_motor_m2", "motor_motor_m3", "motor_motor_m4")
@@ -127,6 +128,39 @@ def _check_frame(df: pd.DataFrame, where: str) -> pd.DataFrame:
         row = int(np.flatnonzero(dt <= 0)[0]) + 1
         raise BadInputError(f"{where}: time t does not increase at row {row}")
     return out
+
+
+def log_frame(
+    t: np.ndarray, *, pos: np.ndarray, quat: np.ndarray, vel: np.ndarray, acc_g: np.ndarray, gyro: np.ndarray,
+    motors: np.ndarray, est: np.ndarray, setpoint: np.ndarray, setpoint_yaw_deg: np.ndarray | float,
+    vbat_v: np.ndarray,
+) -> pd.DataFrame:  # fmt: skip
+    """A flight log in this layout from its arrays, one row per sample: what a simulator or a flight writes.
+
+    ``t`` (k,) [s]; ``pos``, ``vel`` (k, 3) [m, m/s, world]; ``quat`` (k, 4) scalar-last (roll, pitch,
+    yaw in degrees are derived from it); ``acc_g`` (k, 3) [g, body]; ``gyro`` (k, 3) [rad/s, body];
+    ``motors`` (k, 4) [counts]; ``est`` (k, 6) onboard ``[p, v]``; ``setpoint`` (k, 3) [m];
+    ``vbat_v`` (k,) [V].
+    """
+    rpy = np.degrees(quat_to_rpy(quat))
+    cols: dict[str, np.ndarray | float] = {"t": t}
+    cols |= {f"p{a}": pos[:, j] for j, a in enumerate("xyz")}
+    cols |= {q: quat[:, j] for j, q in enumerate(("qx", "qy", "qz", "qw"))}
+    cols |= {"roll": rpy[:, 0], "pitch": rpy[:, 1], "yaw": rpy[:, 2]}
+    cols |= {f"v{a}": vel[:, j] for j, a in enumerate("xyz")}
+    cols |= {f"imu_acc_{a}": acc_g[:, j] for j, a in enumerate("xyz")}
+    cols |= {f"imu_gyro_{a}": gyro[:, j] for j, a in enumerate("xyz")}
+    cols |= {c: motors[:, j] for j, c in enumerate(MOTOR_COLUMNS)}
+    cols |= {c: est[:, j] for j, c in enumerate(ESTIMATE_COLUMNS)}
+    cols |= {f"sp_ctrltarget_{a}": setpoint[:, j] for j, a in enumerate("xyz")}
+    cols |= {"sp_ctrltarget_yaw": setpoint_yaw_deg, "pwr_pm_vbat": vbat_v}
+    return pd.DataFrame(cols)
+
+
+def tracking_mask(df: pd.DataFrame, m: FlightMetrics) -> np.ndarray:
+    """(rows,) bool: the rows of ``df`` in the airborne tracking phase that :func:`flight_metrics` found (``m``)."""
+    t = df["t"].to_numpy()
+    return (t >= m.track_start_s) & (t <= m.track_end_s)
 
 
 def read_flight(path: Path | str) -> pd.DataFrame:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from tornadodrone.calibration import flightlog as fl
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env import onboard
 from tornadodrone.env.world import World
@@ -137,9 +138,9 @@ def replay(
     out = []
     for f, (log, s) in enumerate(zip(logs, starts, strict=True)):
         m = len(log) - s.k0
+        start_v = float(log["pwr_pm_vbat"].iloc[: max(1, s.k0)].median())
         for r in range(repeats):
             i = f * repeats + r
-            start_v = float(log["pwr_pm_vbat"].iloc[: max(1, s.k0)].median())
             out.append(_as_log(log.iloc[s.k0 :].reset_index(drop=True), {k: v[i, :m] for k, v in rec.items()},
                                shift[i], start_v, float(world.mass[i]), realism))  # fmt: skip
     return out
@@ -150,37 +151,22 @@ def _as_log(
     realism: RealismConfig,
 ) -> pd.DataFrame:
     """A simulated flight in the log's columns (heights back in the log's frame)."""
-    from tornadodrone.env.world import quat_to_rpy
-
     pos = sim["pos"].copy()
     pos[:, 2] -= shift_m
     est = sim["est"].copy()
     est[:, 2] -= shift_m
-    rpy = np.degrees(quat_to_rpy(sim["quat"]))
     thrust = cf.KF_N_PER_RPM2 * sim["rpm"] ** 2
-    df = pd.DataFrame({"t": real["t"].to_numpy()})
-    for j, a in enumerate("xyz"):
-        df[f"p{a}"] = pos[:, j]
-        df[f"v{a}"] = sim["vel"][:, j]
-        df[f"est_stateEstimate_{a}"] = est[:, j]
-        df[f"est_stateEstimate_v{a}"] = est[:, 3 + j]
-        df[f"imu_gyro_{a}"] = sim["omega"][:, j]
-        df[f"sp_ctrltarget_{a}"] = real[f"sp_ctrltarget_{a}"].to_numpy()
-    for j, a in enumerate(("qx", "qy", "qz", "qw")):
-        df[a] = sim["quat"][:, j]
-    df["roll"], df["pitch"], df["yaw"] = rpy[:, 0], rpy[:, 1], rpy[:, 2]
-    df["sp_ctrltarget_yaw"] = real["sp_ctrltarget_yaw"].to_numpy()
     # The accelerometer as the log has it: specific force in g, body frame.
     acc = np.gradient(sim["vel"], 1.0 / LOG_HZ, axis=0) + np.array([0.0, 0.0, cf.GRAVITY_MPS2])
-    R = _rotations(sim["quat"])
-    body = np.einsum("kji,kj->ki", R, acc) / cf.GRAVITY_MPS2
-    for j, a in enumerate("xyz"):
-        df[f"imu_acc_{a}"] = body[:, j]
-    for j in range(4):  # a motor's share of full thrust, in the firmware's 0..65535 command counts
-        df[f"motor_motor_m{j + 1}"] = np.clip(thrust[:, j] / 0.12 * 65535.0, 0.0, 65535.0)
+    acc_g = np.einsum("kji,kj->ki", _rotations(sim["quat"]), acc) / cf.GRAVITY_MPS2
     load = thrust.sum(axis=1) / (mass_kg * cf.GRAVITY_MPS2)  # the hover load is 1
-    df["pwr_pm_vbat"] = onboard.battery_voltage(load, 1.0 / LOG_HZ, start_v, realism)
-    return df
+    return fl.log_frame(
+        real["t"].to_numpy(), pos=pos, quat=sim["quat"], vel=sim["vel"], acc_g=acc_g, gyro=sim["omega"],
+        motors=np.clip(thrust / 0.12 * 65535.0, 0.0, 65535.0),  # a motor's share of full thrust, in counts
+        est=est, setpoint=real[["sp_ctrltarget_x", "sp_ctrltarget_y", "sp_ctrltarget_z"]].to_numpy(),
+        setpoint_yaw_deg=real["sp_ctrltarget_yaw"].to_numpy(),
+        vbat_v=onboard.battery_voltage(load, 1.0 / LOG_HZ, start_v, realism),
+    )  # fmt: skip
 
 
 def _rotations(quat: np.ndarray) -> np.ndarray:

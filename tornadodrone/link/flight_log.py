@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from tornadodrone import runfolder
+from tornadodrone.calibration.flightlog import log_frame
 from tornadodrone.errors import BadInputError, ExitCode
 from tornadodrone.evaluation import metrics
 from tornadodrone.outdir import is_run_entry
@@ -125,37 +126,13 @@ def nanobench_frame(log: FlightLog) -> pd.DataFrame:
     if not steps:
         return pd.DataFrame()
     col = lambda key: np.array([s[key] for s in steps], float)  # noqa: E731
-    t, pos, quat = col("t_s"), col("drone_pos"), col("drone_quat")
-    vel = np.gradient(pos, t, axis=0) if len(t) > 1 else np.zeros_like(pos)
-    x, y, z, w = quat.T
-    rpy = np.degrees(np.stack([np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-                               np.arcsin(np.clip(2 * (w * y - z * x), -1, 1)),
-                               np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))], axis=1))  # fmt: skip
-    est_p, est_v, gyro, acc, motors, target = (col(k) for k in ("est_pos", "drone_vel", "gyro", "acc_g",
-                                                                  "motor_pwm", "target"))  # fmt: skip
-    df = pd.DataFrame({"t": t})
-    for j, a in enumerate("xyz"):
-        df[f"p{a}"] = pos[:, j]
-    for j, a in enumerate(("qx", "qy", "qz", "qw")):
-        df[a] = quat[:, j]
-    df["roll"], df["pitch"], df["yaw"] = rpy[:, 0], rpy[:, 1], rpy[:, 2]
-    for j, a in enumerate("xyz"):
-        df[f"v{a}"] = vel[:, j]
-    for j, a in enumerate("xyz"):
-        df[f"imu_acc_{a}"] = acc[:, j]
-    for j, a in enumerate("xyz"):
-        df[f"imu_gyro_{a}"] = gyro[:, j]
-    for j in range(4):
-        df[f"motor_motor_m{j + 1}"] = motors[:, j]
-    for j, a in enumerate("xyz"):
-        df[f"est_stateEstimate_{a}"] = est_p[:, j]
-    for j, a in enumerate("xyz"):
-        df[f"est_stateEstimate_v{a}"] = est_v[:, j]
-    for j, a in enumerate("xyz"):
-        df[f"sp_ctrltarget_{a}"] = target[:, j]
-    df["sp_ctrltarget_yaw"] = 0.0
-    df["pwr_pm_vbat"] = col("vbat_v")
-    return df
+    t, pos = col("t_s"), col("drone_pos")
+    return log_frame(
+        t, pos=pos, quat=col("drone_quat"), vel=np.gradient(pos, t, axis=0) if len(t) > 1 else np.zeros_like(pos),
+        acc_g=col("acc_g"), gyro=col("gyro"), motors=col("motor_pwm"),
+        est=np.hstack([col("est_pos"), col("drone_vel")]), setpoint=col("target"), setpoint_yaw_deg=0.0,
+        vbat_v=col("vbat_v"),
+    )  # fmt: skip
 
 
 def write_flight_run(
