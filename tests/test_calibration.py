@@ -72,6 +72,7 @@ def test_the_fit_picks_the_setting_closest_to_the_flights(flights):
     assert result.realism.mocap_latency_s == best["mocap_latency_s"]
     assert result.realism.mocap_latency_s == 0.012  # a lagging estimate is what the flights show
     assert result.realism.motor_cut_delay_s == pytest.approx(0.012 + calib.FLIGHT_PERIOD_S)
+    assert result.comparison.realism == result.realism  # what run.json records is what the fit wrote
     again = calib.fit(flights, _realism("ideal"), repeats=1, passes=1, grid=grid)
     assert again.history["loss"].tolist() == result.history["loss"].tolist()  # seeded: the same fit
 

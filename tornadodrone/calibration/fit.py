@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -277,6 +277,7 @@ def fit(
                     best = (err, v)
             current = current.model_copy(update={term: best[1]})
     current = current.model_copy(update={"motor_cut_delay_s": round(current.mocap_latency_s + FLIGHT_PERIOD_S, 4)})
-    err, comparison = score(current)
+    fitted = RealismConfig.model_validate(current.model_dump())
+    _, comparison = score(fitted)  # the cut delay leaves a replay as it was (its motors stop as the log's did)
     tick("final")
-    return FitResult(RealismConfig.model_validate(current.model_dump()), comparison, pd.DataFrame(history))
+    return FitResult(fitted, replace(comparison, realism=fitted), pd.DataFrame(history))

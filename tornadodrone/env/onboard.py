@@ -101,12 +101,22 @@ def steady_state_gains(period_s: float, proc_noise_acc: float, meas_std_m: float
     return float(K[0, 0]), float(K[1, 0])
 
 
+def period_ticks(physics_hz: int) -> int:
+    """Physics ticks per estimator predict (and mocap frame)."""
+    return max(1, round(physics_hz / ESTIMATOR_HZ))
+
+
 def make_params(physics_hz: int, real) -> OnboardParams:
-    """The onboard stages of realism ``real`` (:class:`~tornadodrone.profiles.RealismConfig`) at ``physics_hz``."""
-    ticks = max(1, round(physics_hz / ESTIMATOR_HZ))
+    """The onboard stages of realism ``real`` (:class:`~tornadodrone.profiles.RealismConfig`) at ``physics_hz``.
+
+    Without the onboard estimator its gains are left 0: the kernel never reads them.
+    """
+    ticks = period_ticks(physics_hz)
     period = ticks / physics_hz
-    kp_xy, kv_xy = steady_state_gains(period, PROC_NOISE_ACC_XY, EXT_POS_STD_M)
-    kp_z, kv_z = steady_state_gains(period, PROC_NOISE_ACC_Z, EXT_POS_STD_M)
+    kp_xy = kv_xy = kp_z = kv_z = 0.0
+    if real.onboard_estimator:
+        kp_xy, kv_xy = steady_state_gains(period, PROC_NOISE_ACC_XY, EXT_POS_STD_M)
+        kp_z, kv_z = steady_state_gains(period, PROC_NOISE_ACC_Z, EXT_POS_STD_M)
     tilt_on = real.thrust_tilt_deg > 0.0 or real.rotor_spread > 0.0
     dist_on = real.force_noise_n > 0.0 or real.torque_noise_nm > 0.0
     return OnboardParams(
@@ -124,8 +134,7 @@ def mocap_lag_ticks(physics_hz: int, real) -> int:
 
 def frame_slots(physics_hz: int, real) -> int:
     """Mocap frames in flight at once: the ring of :attr:`~tornadodrone.env.records.Onboard.frames`."""
-    ticks = max(1, round(physics_hz / ESTIMATOR_HZ))
-    return mocap_lag_ticks(physics_hz, real) // ticks + 1
+    return mocap_lag_ticks(physics_hz, real) // period_ticks(physics_hz) + 1
 
 
 # ------------------------------------------------------------------ per-episode draws (numpy)
@@ -158,6 +167,8 @@ def stationary_disturbance(seeds: np.ndarray, real) -> np.ndarray:
     (:func:`disturbance_step`): stationary std ``force_noise_n`` per force axis and
     ``torque_noise_nm`` per torque axis, correlation time ``disturbance_tau_s``.
     """
+    if real.force_noise_n == 0.0 and real.torque_noise_nm == 0.0:  # off: no draws on every reset
+        return np.zeros((len(seeds), 6))
     sigma = np.array((real.force_noise_n,) * 3 + (real.torque_noise_nm,) * 3)
     return sigma * np.stack([rng.normal(seeds, 0, 140 + j) for j in range(6)], axis=1)
 
