@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo clean
+.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce bundle clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,8 +28,7 @@ cflib-examples: setup
 # second worker uses the time. The Ray tests share one worker (xdist_group "ray"), one cluster at a time,
 # and so does each module whose fixture builds something once (the wheel, run folders, a tiny training).
 # One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
-# BLAS threads on two cores ran about four times slower (round 13: two guidance tunes, 13 settings in
-# 6 min against 99 in 6.8 min with one thread each).
+# BLAS threads on two cores ran about four times slower.
 PYTEST_WORKERS ?= 2
 PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 # The docs site (mkdocs.yml): the pages in docs/ and the API reference from the docstrings. --strict makes a
@@ -37,13 +36,13 @@ PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dis
 # mkdocs-material's end-of-life banner, printed on every build.
 MKDOCS := env NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q -d build/site
 test: setup vrpn cflib-examples
-	$(BIN)/ruff check tornadodrone tests benchmarks scripts
+	$(BIN)/ruff check tornadodrone tests benchmarks
 	$(MKDOCS)
 	$(PYTEST)
 
 # The inner loop: lint and the tests not marked slow (no VRPN feeder or cflib examples needed).
 test-fast: setup
-	$(BIN)/ruff check tornadodrone tests benchmarks scripts
+	$(BIN)/ruff check tornadodrone tests benchmarks
 	env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -m "not slow" -n $(PYTEST_WORKERS)
 
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
@@ -53,7 +52,7 @@ test-busy: setup vrpn cflib-examples
 	PYTHON=$(PYTHON) bash tools/test_busy.sh $(BUSY_CORES) $(PYTEST)
 
 lint: setup
-	$(BIN)/ruff check tornadodrone tests benchmarks scripts
+	$(BIN)/ruff check tornadodrone tests benchmarks
 
 # The docs site into build/site (open build/site/index.html); `mkdocs serve` rebuilds it live.
 docs: setup
@@ -66,6 +65,7 @@ bench: setup vrpn
 	$(BIN)/python benchmarks/bench_inference.py
 	$(BIN)/python benchmarks/bench_fly.py
 	$(BIN)/python benchmarks/bench_mocap.py
+	$(BIN)/python benchmarks/bench_train.py
 
 # The main job on the bundled defaults: bundled agent and baseline over all eight scenarios, then the report.
 DEMO_EPISODES ?= 100
@@ -75,6 +75,21 @@ demo: setup
 	$(BIN)/tornado baseline --scenario all --episodes $(DEMO_EPISODES) --seed 1 --out runs/demo/baseline
 	$(BIN)/tornado report runs/demo/agent runs/demo/baseline --out runs/demo/report
 	@echo "report: runs/demo/report/report.md"
+
+# The README's results table: bundled agent and baseline over the ten table scenarios, 500 episodes, seed 1.
+reproduce: setup
+	rm -rf runs/reproduce
+	$(BIN)/tornado eval --scenario table --episodes 500 --seed 1 --out runs/reproduce/agent
+	$(BIN)/tornado baseline --scenario table --episodes 500 --seed 1 --out runs/reproduce/baseline
+	$(BIN)/tornado report runs/reproduce/agent runs/reproduce/baseline --out runs/reproduce/report
+	@echo "table: runs/reproduce/report/comparison.md"
+
+# Bundle a training run's agent and model card (`tornado train` writes both): make bundle RUN=runs/train-...
+bundle:
+	@test -f "$(RUN)/agent.safetensors" -a -f "$(RUN)/MODEL_CARD.md" || \
+		{ echo "make bundle RUN=DIR: DIR must be a finished tornado train run (agent.safetensors, MODEL_CARD.md)"; exit 2; }
+	cp "$(RUN)/agent.safetensors" tornadodrone/policies/tornado.safetensors
+	cp "$(RUN)/MODEL_CARD.md" tornadodrone/policies/MODEL_CARD.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

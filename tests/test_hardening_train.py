@@ -25,7 +25,7 @@ TINY = {
     "name": "tiny-run", "seed": 3, "env": {"episode_s": 2.0},
     "train": {"steps": 256, "n_envs": 8, "net_arch": [16], "batch_size": 16, "learning_starts": 64,
               "buffer_size": 2000, "gradient_steps": 1, "eval_every_steps": 128, "eval_episodes": 2,
-              "eval_scenarios": ["spl"], "checkpoint_every_s": 1000},
+              "eval_scenarios": ["spl"], "checkpoint_every_s": 1000, "final_eval_episodes": 0},
 }  # fmt: skip
 
 

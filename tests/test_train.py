@@ -28,7 +28,7 @@ TINY = {
     "train": {
         "steps": 6000, "n_envs": 16, "net_arch": [64, 64], "batch_size": 64, "learning_starts": 800,
         "gradient_steps": 2, "eval_every_steps": 100000, "eval_episodes": 8, "eval_scenarios": ["spl"],
-        "checkpoint_every_s": 1000, "action_noise": 0.2,
+        "checkpoint_every_s": 1000, "action_noise": 0.2, "final_eval_episodes": 0,
     },
 }  # fmt: skip
 

@@ -10,6 +10,7 @@ caught once, in :class:`_Commands`, and printed as one line.
 from __future__ import annotations
 
 import logging
+import os
 import sys
 import time
 from contextlib import nullcontext
@@ -23,7 +24,7 @@ from typer.core import TyperGroup
 
 import tornadodrone
 from tornadodrone.errors import BadInputError, ExitCode, TornadoError
-from tornadodrone.outdir import is_report_entry, is_run_entry, prepare_output_folder
+from tornadodrone.outdir import prepare_output_folder, release_folders, run_entries
 from tornadodrone.profiles import (
     DRY_RUN_MOCAP,
     MAX_EPISODES,
@@ -48,6 +49,29 @@ except ImportError:  # pragma: no cover - depends on the installed typer
     from click import UsageError as _UsageError
 
 
+def _printable(text: str) -> str:
+    """``text`` on one line: control characters (a newline, an ANSI escape in a path) shown escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def _stdout_failed() -> bool:
+    """Whether stdout cannot take output (a full disk, ``> /dev/full``); then it is replaced by /dev/null.
+
+    The replacement keeps the interpreter's own flush at exit from failing a second time.
+    """
+    try:
+        sys.stdout.write("\n")  # a failed write may have dropped its buffer: probe with one more
+        sys.stdout.flush()
+        return False
+    except (OSError, ValueError):
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the process
+        return True
+
+
+def _error(message: str) -> None:
+    typer.echo(f"error: {_printable(message)}", err=True)
+
+
 class _Commands(TyperGroup):
     """The command group: a TornadoError, an OSError or a bad option value becomes one line and its exit code."""
 
@@ -62,19 +86,25 @@ class _Commands(TyperGroup):
 
     def invoke(self, ctx):  # noqa: ANN001, ANN201 - click's signature
         try:
+            return self._invoke(ctx)
+        finally:
+            release_folders()  # the command's output folders, for the next command in this process
+
+    def _invoke(self, ctx):  # noqa: ANN001, ANN202
+        try:
             return super().invoke(ctx)
         except TornadoError as exc:
-            typer.echo(f"error: {exc}", err=True)
+            _error(str(exc))
             raise typer.Exit(exc.exit_code) from None
         except _UsageError as exc:  # a bad option value: one line too, not click's usage box
             where = f"tornado {exc.ctx.info_name}: " if exc.ctx is not None else ""
-            typer.echo(f"error: {where}{' '.join(exc.format_message().split())} (see --help)", err=True)
+            _error(f"{where}{' '.join(exc.format_message().split())} (see --help)")
             raise typer.Exit(ExitCode.BAD_INPUT) from None
         except BrokenPipeError:
             raise
         except OSError as exc:
-            where = f"{exc.filename}: " if exc.filename else ""
-            typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
+            where = f"{exc.filename}: " if exc.filename else "stdout: " if _stdout_failed() else ""
+            _error(f"{where}{exc.strerror or exc}")
             raise typer.Exit(ExitCode.BAD_INPUT) from None
 
 
@@ -131,6 +161,16 @@ def main(
 ) -> None:
     """TornadoDrone: land a Crazyflie on a moving, windy platform."""
     setup_logging(verbose, quiet)
+    _check_environment()
+
+
+def _check_environment() -> None:
+    """Refuse, in one line, an environment setting the compiled world cannot start with."""
+    raw = os.environ.get("NUMBA_NUM_THREADS")
+    if raw is not None:
+        n = int(raw) if raw.strip().isdigit() else 0
+        if n < 1:
+            _fail(f"NUMBA_NUM_THREADS={raw!r}: give a whole number of threads, at least 1 (or unset it)")
 
 
 def _status(message: str):
@@ -138,7 +178,7 @@ def _status(message: str):
 
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
-    typer.echo(f"error: {message}", err=True)  # plain echo: one line, never re-wrapped
+    _error(message)  # plain echo: one line, never re-wrapped
     raise typer.Exit(code)
 
 
@@ -205,7 +245,7 @@ def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke r
 ScenarioOpt = Annotated[
     str,
     typer.Option(help="Scenario id (spl, lmpl, cmpl, ctl, spl-wd-4500, ..., chase), 'all' (the paper's eight), "
-                 "or a .yaml path."),
+                 "'table' (those and the two chases), or a .yaml path."),
 ]
 EpisodesOpt = Annotated[
     int | None, typer.Option(help=f"Episodes per scenario, 1-{MAX_EPISODES} (default: the profile's).")
@@ -215,7 +255,8 @@ SeedOpt = Annotated[
 ]
 OutOpt = Annotated[Path | None, typer.Option(help="Run folder (default: runs/<command>-<time>).")]
 ForceOpt = Annotated[
-    bool, typer.Option(help="Write into an existing run folder, removing its run.json and scenario folders first.")
+    bool, typer.Option(help="Write into an existing run folder, first removing what an earlier eval or baseline wrote "
+                       "there (its .tornado-output.json lists it); other files stay.")
 ]
 
 
@@ -288,10 +329,10 @@ def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path
                    make_world=None, force: bool = False, workers: int = 1):  # fmt: skip
     from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
-    from tornadodrone.evaluation.suite import run_suite
+    from tornadodrone.evaluation.suite import run_suite, scenario_dirname
 
     out = out or Path("runs") / f"{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
-    prepare_output_folder(out, force, stale=is_run_entry)
+    prepare_output_folder(out, force, owned=run_entries(scenario_dirname(p.name) for p in profiles))
     if seed is None:  # drawn, used and saved in run.json, so the run can be repeated
         import secrets
 
@@ -372,8 +413,15 @@ def evaluate(
     force: ForceOpt = False,
     workers: WorkersOpt = 1,
     controller: ControllerOpt = None,
+    zero_residual: Annotated[
+        bool, typer.Option(help="Fly the agent's guidance law alone, its network's residual zeroed (residual agents).")
+    ] = False,
 ) -> None:
-    """Evaluate a trained policy (default: the bundled agent); write a run folder and print the table."""
+    """Evaluate a trained policy (default: the bundled agent); write a run folder and print the table.
+
+    With --zero-residual the same episodes fly the law alone, so `tornado report` of the two runs
+    shows what the network adds.
+    """
     _check_workers(workers, physics)
     from tornadodrone.policy import BUNDLED_POLICY, Agent, PolicyError
 
@@ -383,19 +431,21 @@ def evaluate(
     make_world = _world_factory(physics, gui)
     try:
         agent = Agent.load(policy)
+        if zero_residual:
+            agent = agent.law_only()
         # fit refuses a scenario the agent cannot fly
         profiles = [agent.fit(prof) for prof in _load_scenarios(scenario, controller, physics)]
     except PolicyError as exc:
         _fail(str(exc))
     _run_and_print(
         "eval", profiles, lambda prof: (lambda n, dt: agent),
-        out, episodes, seed, {"policy": str(policy), "physics": physics}, make_world, force, workers,
+        out, episodes, seed, {"policy": str(policy), "physics": physics, "zero_residual": zero_residual}, make_world,
+        force, workers,
     )  # fmt: skip
 
 
-def _is_calibration_entry(entry: Path) -> bool:
-    return entry.name in ("run.json", "comparison.csv", "comparison.md", "flights.csv", "overlay.png", "realism.yaml",
-                          "fit_history.csv", "estimator.csv")  # fmt: skip
+CALIBRATION_ENTRIES = ("run.json", "comparison.csv", "comparison.md", "flights.csv", "overlay.png", "realism.yaml",
+                       "fit_history.csv", "estimator.csv")  # what `tornado calibrate` writes
 
 
 @app.command()
@@ -411,7 +461,7 @@ def calibrate(
     repeats: Annotated[int, typer.Option(help="Simulated replays per flight, 1-64 (each its own seed).")] = 4,
     seed: Annotated[int, typer.Option(help=f"Seed of the replays, 0-{SEED_MAX}.")] = 0,
     out: OutOpt = None,
-    force: Annotated[bool, typer.Option(help="Write into an existing calibration folder, replacing its files.")] = (
+    force: Annotated[bool, typer.Option(help="Write into an existing calibration folder, replacing its own files.")] = (
         False
     ),
 ) -> None:
@@ -440,7 +490,7 @@ def calibrate(
     except (ValueError, yaml.YAMLError) as exc:
         _fail(f"--realism {realism}: {str(exc).splitlines()[-1] if str(exc) else exc}")
     out = out or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
-    prepare_output_folder(out, force, stale=_is_calibration_entry)
+    prepare_output_folder(out, force, owned=CALIBRATION_ENTRIES)
     with _status("reading the flights ..."):
         loaded = calib.load_flights(flights)
     console.print(f"{len(loaded)} flights: {', '.join(f.name for f in loaded)}")
@@ -487,24 +537,26 @@ def report(
     out: Annotated[Path, typer.Option(help="Where the tables, figures and report.md go.")] = Path("report"),
     format: Annotated[str, typer.Option("--format", help="Comma-separated table formats: md, csv.")] = "md,csv",
     force: Annotated[
-        bool, typer.Option(help="Write into an existing folder, removing its figures/, animations/, *.csv, *.md first.")
+        bool, typer.Option(help="Write into an existing folder, first removing what an earlier report wrote there (its "
+                           ".tornado-output.json lists it); other files stay.")
     ] = False,
 ) -> None:
     """Write the paper's tables (CSV, markdown), figures (PNG) and report.md from run folders."""
     from tornadodrone.errors import BadInputError
-    from tornadodrone.report.build import build_report
+    from tornadodrone.report.build import build_report, output_entries
     from tornadodrone.report.sweep import build_sweep_report, is_sweep_folder
 
+    owned = output_entries()
     if out.exists() and (not out.is_dir() or (not force and any(out.iterdir()))):
-        prepare_output_folder(out, force, stale=is_report_entry)  # refuses (a file, or an old report) untouched
+        prepare_output_folder(out, force, owned=owned)  # refuses (a file, or an old report) untouched
     if len(runs) == 1 and is_sweep_folder(runs[0]):  # a `tornado sweep` folder
-        prepare_output_folder(out, force, stale=is_report_entry)
+        prepare_output_folder(out, force, owned=owned)
         console.print(f"report: {build_sweep_report(runs[0], out)}")
         return
     try:
         with _status("writing tables and figures..."):
             path = build_report(runs, out, tuple(f.strip() for f in format.split(",") if f.strip()),
-                                lambda: prepare_output_folder(out, force, stale=is_report_entry))  # fmt: skip
+                                lambda: prepare_output_folder(out, force, owned=owned))  # fmt: skip
     except BadInputError as exc:  # ReportError, RunFolderError, ProfileError
         _fail(str(exc))
     console.print(f"report: {path}")
@@ -605,7 +657,7 @@ def fly(
     except TornadoError as exc:
         started = not isinstance(exc, BadInputError)  # bad input: the run.json there, if any, is another run's
         logged = f" (flight log: {out})" if started and (out / "run.json").is_file() else ""
-        typer.echo(f"error: {exc}{logged}", err=True)
+        _error(f"{exc}{logged}")
         raise typer.Exit(int(exc.exit_code)) from None
     td = log.touchdown
     where = f", {td['offset_cm']:.1f} cm from the pad centre at {td['speed_mps']:.2f} m/s" if td else ""
@@ -670,6 +722,15 @@ def train_cmd(
         int | None, typer.Option(help=f"Total env steps, 1-{MAX_TRAIN_STEPS:.0e} (default: the profile's train.steps).")
     ] = None,
     seed: Annotated[int | None, typer.Option(help=f"Seed, 0-{SEED_MAX} (default: the profile's).")] = None,
+    seeds: Annotated[
+        int, typer.Option(help="Train this many seeds (the first is --seed or the profile's, then the next ones) into "
+                          "OUT/seed-<S>/, and write the seeds table OUT/seeds.md and seeds.csv.")
+    ] = 1,
+    eval_episodes: Annotated[
+        int | None, typer.Option(help=f"Episodes per scenario of the evaluation after training, over the ten table "
+                                 f"scenarios on evaluation seed 101; 0-{MAX_EPISODES}, 0 for none (default: the "
+                                 f"profile's train.final_eval_episodes, 500).")
+    ] = None,
     out: Annotated[
         Path | None, typer.Option(help="New training run folder, empty or missing (default: runs/train-<time>).")
     ] = None,
@@ -677,36 +738,91 @@ def train_cmd(
         Path | None, typer.Option(help="Continue the killed or finished run in this folder (same profile and seed).")
     ] = None,
 ) -> None:
-    """Train the TD3 landing agent; checkpoints, logs and actors go to the run folder."""
-    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    """Train the TD3 landing agent, evaluate it and write its model card: the whole recipe.
 
-    from tornadodrone.policy.train import train
+    A run folder ends with agent.safetensors (the actor at the end of training), evaluation/ (an
+    eval run of it over the ten table scenarios on seed 101, which training never used),
+    results.csv with the success bars, and MODEL_CARD.md. Copy the agent and its card into
+    tornadodrone/policies/ to bundle them (`make bundle RUN=...`).
+    """
+    from tornadodrone.policy.recipe import seeds_markdown, seeds_table
 
     _check_range("--steps", steps, 1, MAX_TRAIN_STEPS)
     _check_range("--seed", seed, 0, SEED_MAX)
+    _check_range("--seeds", seeds, 1, 64)
+    _check_range("--eval-episodes", eval_episodes, 0, MAX_EPISODES)
     if resume is not None:
         if out is not None and out.resolve() != resume.resolve():
             _fail(f"--out {out} with --resume {resume}: a resumed run stays in its folder (give --resume alone)")
+        if seeds != 1:
+            _fail(f"--seeds {seeds} with --resume: resume one seed's run folder at a time (--resume OUT/seed-<S>)")
         prof, out = (load_profile(resolve_profile(profile, "train")) if profile is not None else None), resume
-    else:
-        prof = load_profile(resolve_profile("tornado" if profile is None else profile, "train"))
-        out = out or Path("runs") / f"train-{time.strftime('%Y%m%d-%H%M%S')}"
-    total = steps
-    columns = (TextColumn("training"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,} steps"),
+        _train_one(prof, out, steps, seed, True, eval_episodes)
+        return
+    prof = load_profile(resolve_profile("tornado" if profile is None else profile, "train"))
+    out = out or Path("runs") / f"train-{time.strftime('%Y%m%d-%H%M%S')}"
+    first = prof.seed if seed is None else seed
+    if seeds == 1:
+        _train_one(prof, out, steps, first, False, eval_episodes)
+        return
+    if first + seeds - 1 > SEED_MAX:
+        _fail(f"--seed {first} with --seeds {seeds}: the last seed would pass {SEED_MAX}")
+    prepare_output_folder(out, advice="give a new --out")
+    tables = {}
+    for s in range(first, first + seeds):
+        console.print(f"seed {s} ({s - first + 1} of {seeds}) -> {out / f'seed-{s}'}")
+        tables[s] = _train_one(prof, out / f"seed-{s}", steps, s, False, eval_episodes)
+    if any(t is None for t in tables.values()):
+        console.print(f"no seeds table without an evaluation (--eval-episodes 0); runs: {out}")
+        return
+    table = seeds_table(tables)
+    table.to_csv(out / "seeds.csv", index=False)
+    (out / "seeds.md").write_text(seeds_markdown(table))
+    console.print(seeds_markdown(table))
+    console.print(f"seeds table: {out / 'seeds.md'}")
+
+
+def _train_one(prof, out: Path, steps, seed, resume: bool, eval_episodes: int):
+    """Train one seed, then evaluate its chosen actor and write its card; the results table."""
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from tornadodrone.policy.recipe import REPORT_SEED, finish_run, results_markdown
+    from tornadodrone.policy.train import train
+
+    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,} steps"),
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn())  # fmt: skip
     with make_progress(console, *columns, quiet=_QUIET["on"]) as bar:
-        task = bar.add_task("training", total=total or (prof.train.steps if prof else 0), info="")  # 0: set by p
+        task = bar.add_task("training", total=steps or (prof.train.steps if prof else 0), info="")  # 0: set by p
 
         def on_progress(p) -> None:
-            info = (f"{p.steps_per_s:,.0f}/s  reward {p.mean_reward:.1f}  success {p.success_rate:.0%}  "
-                    f"eval {p.eval_success:.0%}")  # fmt: skip
+            info = (f"{p.steps_per_s:,.0f} steps/s  {p.phase}  reward {p.mean_reward:.1f}  "
+                    f"success {p.success_rate:.0%}  last eval {p.eval_success:.0%}")  # fmt: skip
             bar.update(task, total=p.total, completed=p.steps, info=info)
 
-        result = train(prof, out, steps=total, seed=seed, resume=resume is not None, on_progress=on_progress)
-        bar.update(task, completed=result.steps)
-    best = result.best_eval_success
-    console.print(f"{result.steps:,} steps in {result.wall_s / 60:.1f} min; best eval success {best:.1%}")
-    console.print(f"actors: {out / 'best.safetensors'}, {out / 'final.safetensors'}")
+        result = train(prof, out, steps=steps, seed=seed, resume=resume, on_progress=on_progress)
+        bar.update(task, completed=result.steps, info="")
+    console.print(f"{result.steps:,} steps in {result.wall_s / 60:.1f} min; best training-time eval success "
+                  f"{result.best_eval_success:.1%}")  # fmt: skip
+    episodes = load_profile(out / "profile.yaml").train.final_eval_episodes if eval_episodes is None else eval_episodes
+    eval_columns = (TextColumn("{task.description:20s}"), BarColumn(),
+                    TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn())  # fmt: skip
+    with make_progress(console, *eval_columns, quiet=_QUIET["on"], transient=True) as bar:
+        tasks: dict[str, int] = {}
+
+        def on_step(name: str, t: int, total: int) -> None:
+            if name not in tasks:
+                tasks[name] = bar.add_task(f"evaluating {name}", total=total)
+            bar.update(tasks[name], completed=t)
+
+        t0 = time.perf_counter()
+        table = finish_run(out, episodes, REPORT_SEED, on_step)
+    if table is not None:
+        console.print(f"the agent over the table scenarios, {episodes} episodes each, seed {REPORT_SEED} "
+                      f"({time.perf_counter() - t0:.0f} s):")  # fmt: skip
+        console.print(results_markdown(table))
+    console.print(f"agent: {out / 'agent.safetensors'}; card: {out / 'MODEL_CARD.md'}"
+                  + (f"; eval run: {out / 'evaluation'}" if table is not None else ""))  # fmt: skip
+    return table
 
 
 @app.command()

@@ -509,7 +509,7 @@ class EnvConfig(_Strict):
 
 
 class BaselineTuning(_Strict):
-    """Baseline constants tuned for one onboard controller (``scripts/tune_baseline.py``); unset: the section's."""
+    """Baseline constants tuned for one onboard controller (a grid on a tuning seed); unset: the section's."""
 
     lookahead_s: float | None = Field(None, ge=0, le=60)
     max_step_m: StepCap | None = None
@@ -582,6 +582,10 @@ class TrainConfig(_Strict):
         description="scenarios whose mean success picks the best actor",
     )
     checkpoint_every_s: float = Field(180.0, gt=0, le=1e6, description="wall time between resumable checkpoints")
+    final_eval_episodes: StrictInt = Field(
+        500, ge=0, le=MAX_EPISODES, description="episodes per table scenario flown by the chosen actor after training "
+        "(evaluation seed 101; 0: none)"
+    )
 
 
 class EvaluationConfig(_Strict):
@@ -859,6 +863,8 @@ def parse_profile_text(text: str, source: str = "<profile>") -> Profile:
 
 
 SCENARIOS = ("spl", "lmpl", "cmpl", "ctl", "spl-wd-4500", "spl-wd-8500", "lmpl-wd-4500", "lmpl-wd-8500")
+# The results table's: the paper's eight and the two chases, where a pad first runs straight away.
+TABLE_SCENARIOS = (*SCENARIOS, "chase", "chase-wd-8500")
 PROFILE_KINDS = ("scenarios", "train", "flight")
 
 ProfilePath = Path | Traversable  # a file on disk, or one shipped inside the package
@@ -943,8 +949,8 @@ def resolve_profile(name: str | Path, kind: str = "") -> ProfilePath:
 
 
 def resolve_scenarios(name: str) -> list[ProfilePath]:
-    """Scenario profile files for ``name``: a path, a scenario id (``lmpl``), or ``all``."""
-    names = SCENARIOS if name == "all" else (name,)
+    """Scenario profile files for ``name``: a path, a scenario id (``lmpl``), ``all`` or ``table``."""
+    names = {"all": SCENARIOS, "table": TABLE_SCENARIOS}.get(name, (name,))
     paths = []
     for item in names:
         try:
@@ -952,7 +958,7 @@ def resolve_scenarios(name: str) -> list[ProfilePath]:
         except ProfileError:
             known = ", ".join(dict.fromkeys([*SCENARIOS, *_known_ids("scenarios")]))  # the paper's first, then chase...
             raise ProfileError(f"{item}: no such scenario (known: {known}; all: the paper's eight; "
-                               f"or a .yaml path)") from None  # fmt: skip
+                               f"table: those and the two chases; or a .yaml path)") from None  # fmt: skip
     return paths
 
 

@@ -1,30 +1,30 @@
-# The bundled agent's recipe: TD3 on the controller a real flight uses, as a residual on the
-# baseline's guidance law. About half an hour per seed on 2 CPU cores (docs/agent.md).
+# The bundled agent's recipe: TD3 on the controller a real flight uses, in the calibrated world,
+# as a residual on a guidance law. `tornado train` trains it, evaluates it and writes its card in
+# about 10 min on 2 CPU cores (docs/agent.md).
 # Differences from the paper (paper-td3.yaml) and why:
-#   - controller crazyflie-pid (the firmware's PID at 1 kHz with rotor lag) and the sensing and
-#     radio gaps of profiles/realism/ideal.yaml (true 10 ms delay, 5 ms radio, pad velocity from
-#     mocap, lagged noisy velocity estimate), mass within +-15 %: close to what a real flight flies;
-#   - action_mode residual (action 0 = the baseline's guidance law fed by the observation) with
+#   - controller crazyflie-pid (the firmware's PID at 1 kHz with its 0.13 s rotor lag) in the
+#     calibrated realism the scenarios fly (onboard Kalman estimate in the loop, late and noisy
+#     mocap, force disturbance, battery sag, bounce), without the calibration flights' payload,
+#     mass within +-15 %: close to what a real flight flies;
+#   - action_mode residual (action 0 = the guidance law below, fed by the observation) with
 #     action_scale_m 0.1 and zero_init_actor, instead of an offset from the drone: the law alone
-#     lands like the baseline, so training starts from a policy that lands, and an offset agent
-#     (tornado-v1.yaml) lands further off than the baseline;
-#   - guidance lookahead 0.45 s (the plain law's: 0.3): with the firmware PID's position gain the
-#     drone trails a moving target by ~0.5 s x speed; 0.45 s centres the landings but times out
-#     more often, which the residual learns to fix;
+#     lands nearly as often as the baseline, so training starts from a policy that lands, and an
+#     offset agent (tornado-v1.yaml) lands further off than the baseline;
+#   - the guidance law's constants: the baseline's law re-tuned for the firmware PID, which trails
+#     a moving target by about 0.5 s x speed (lookahead 0.55 s, a descend check from the pad 0.1 s
+#     ahead, a step cap growing with the pad's speed), and the residual's gates (off over a still
+#     pad, the horizontal part a quarter and only after the pad turns);
 #   - observation clip ranges 1 m / 1 m/s instead of 3 m / 3 m/s: the guidance law does the long
 #     approach, the network needs resolution near the pad;
 #   - chase episodes mixed in: half of the linear pads run straight away for 3 s first;
 #   - reward: zeta 0.5 and a time penalty 0.2 (landing pays), the success bonus falls to 0 over the
 #     first 8 cm of offset (precision_scale_m, weight 1.0) and being off-centre within 0.3 m above the
 #     pad costs 2 per m per step (centring_k): the paper scores precision, so the reward does too;
-#   - net 256-256, 32 envs, 8 gradient steps per VecEnv step, batch 256, lr 3e-4, exploration noise
-#     0.1 (1 cm), learning from 5 k steps: the paper's 512-512-256-128 at 5 M steps would take a day.
-# After training, the recipe's last step tunes the guidance law under the network on the selection
-# seed, since one law does not fit every seed:
-#   python scripts/tune_guidance.py RUN/final.safetensors OUT
-# a staged grid of at most 145 settings (the law; then the residual's scales and the settle over a
-# still pad; then the turn gate with the step cap and the push), ranked by success, then by how many
-# scenarios land closer than the baseline, then by mean offset (docs/agent.md).
+#   - net 128-128 on two torch threads, 32 envs, 8 gradient steps of batch 256 per VecEnv step,
+#     lr 3e-4, exploration noise 0.1 (1 cm), learning from 5 k steps, 450 k steps: on 2 cores the
+#     gradient step is the cost (3.7 ms at 128-128 against 10 ms at 256-256 on one thread), and
+#     the paper's 512-512-256-128 at 5 M steps would take a day. Offsets still fall between 300 k
+#     and 450 k steps (docs/agent.md), so the agent is the final actor, not the best-evaluated one.
 name: tornado
 seed: 1
 env:
@@ -32,8 +32,12 @@ env:
   policy_hz: 30
   action_mode: residual
   action_scale_m: 0.1
-  guidance: {lookahead_s: 0.45, max_step_m: 0.3, approach_height_m: 0.35, descend_radius_m: 0.25,
-             descend_step_m: 0.15, final_height_m: 0.08}
+  guidance: {lookahead_s: 0.55, max_step_m: 0.3, max_step_speed_s: 0.8, approach_height_m: 0.35,
+             descend_radius_m: 0.07, descend_radius_speed_s: 1.0, descend_radius_speed_above_mps: 0.5,
+             descend_lookahead_s: 0.1, descend_step_m: 0.15, final_height_m: 0.08, final_push_m: 0.05,
+             settle_speed_mps: 0.1, settle_still_below_mps: 0.1, residual_xy_still_mps: 0.1,
+             residual_xy_full_mps: 0.15, residual_xy_gain: 0.25, residual_z_still_gain: 1.0,
+             residual_xy_turn_window_s: 1.0, residual_xy_turn_still_mps: 0.1, residual_xy_turn_full_mps: 0.2}
   observation: {angle_rad: 0.8, velocity_xy_mps: 1.5, velocity_z_mps: 1.0, angular_velocity_rad_s: 6.0,
                 rel_position_xy_m: 1.0, rel_position_z_m: 1.0, rel_velocity_xy_mps: 1.0, rel_velocity_z_mps: 1.0}
   pad:
@@ -44,22 +48,12 @@ env:
   wind:
     training: {episode_prob: 0.2, step_prob: 0.2, max_force_n: 0.005}
     impeller: {rpm: 0.0, rpm_range: [3000.0, 9000.0], episode_prob: 0.5}
-  realism:
-    mocap_noise_m: 0.001
-    latency_s: 0.01
-    mass_rand: 0.15
-    motor_rand: 0.05
-    latency_model: delay
-    command_latency_s: 0.005
-    pad_velocity: mocap
-    pad_velocity_tau_s: 0.05
-    velocity_tau_s: 0.01
-    velocity_noise_mps: 0.01
+  realism: {base: calibrated, payload_kg: 0.0, mass_rand: 0.15}
   reward: {zeta: 0.5, time_penalty: 0.2, precision_weight: 1.0, precision_scale_m: 0.08, centring_k: 2.0}
 train:
-  steps: 400000
+  steps: 450000
   n_envs: 32
-  net_arch: [256, 256]
+  net_arch: [128, 128]
   learning_rate: 0.0003
   buffer_size: 1000000
   batch_size: 256
@@ -71,8 +65,8 @@ train:
   action_noise: 0.1
   fused_adam: true
   zero_init_actor: true
-  torch_threads: 1
-  eval_every_steps: 50000
+  torch_threads: 2
+  eval_every_steps: 75000
   eval_episodes: 40
   eval_scenarios: [lmpl, cmpl, ctl, chase]
   checkpoint_every_s: 180

@@ -108,9 +108,11 @@ class Agent:
         observation_layout: the observation layout it was trained on.
         action_mode: ``offset`` or ``residual``.
         guidance: the guidance law a ``residual`` action is added to.
+        zero_residual: fly the guidance law alone (action 0), to measure what the network adds.
     """
 
     name = "agent"
+    zero_residual = False
 
     def __init__(
         self,
@@ -148,6 +150,19 @@ class Agent:
         """Read an actor file as an agent; :class:`PolicyError` (one line naming the file) if unusable."""
         return cls.from_actor(MlpActor.load(path), str(path))
 
+    def law_only(self) -> Agent:
+        """This agent with its network's residual zeroed: the guidance law it was trained on, alone.
+
+        Raises:
+            PolicyError: an ``offset`` agent, which has no law (action 0 holds the drone where it is).
+        """
+        if self.action_mode != "residual":
+            raise PolicyError(f"{self.source}: an offset-mode actor has no guidance law to fly alone")
+        law = Agent(self.actor, self.source, self.action_scale_m, self.policy_hz, self.observation,
+                    self.observation_layout, self.action_mode, self.guidance)  # fmt: skip
+        law.zero_residual = True
+        return law
+
     # ------------------------------------------------------------------ scenario contract
     def check(self, profile: Profile) -> None:
         """Refuse a scenario this agent was not trained for (policy rate, observation layout or size)."""
@@ -173,7 +188,8 @@ class Agent:
     def describe(self) -> dict:
         """What this controller flies with (``run.json``'s ``controller_config``)."""
         return {"name": self.name, "policy": self.source, "action_scale_m": self.action_scale_m,
-                "action_mode": self.action_mode, "guidance": self.guidance.model_dump(mode="json"),
+                "action_mode": self.action_mode, "zero_residual": self.zero_residual,
+                "guidance": self.guidance.model_dump(mode="json"),
                 "policy_hz": self.policy_hz, "observation_layout": self.observation_layout,
                 "observation": self.observation.model_dump(mode="json")}  # fmt: skip
 
@@ -183,7 +199,9 @@ class Agent:
         return normalise(raw_obs, self.observation)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Normalised observation (n, 15) -> action (n, 3) in [-1, 1]."""
+        """Normalised observation (n, 15) -> action (n, 3) in [-1, 1]; zeros when :attr:`zero_residual`."""
+        if self.zero_residual:
+            return np.zeros((*np.shape(obs)[:-1], self.actor.act_dim), np.float32)
         return self.actor.act(obs)
 
     def action_target(self, pos_m: np.ndarray, action: np.ndarray, raw_obs: np.ndarray) -> np.ndarray:

@@ -46,7 +46,7 @@ from tornadodrone.env import physics
 from tornadodrone.env.vec_env import TornadoVecEnv
 from tornadodrone.errors import BadInputError
 from tornadodrone.evaluation.runner import run_scenario
-from tornadodrone.outdir import prepare_output_folder
+from tornadodrone.outdir import lock_folder, prepare_output_folder
 from tornadodrone.policy.actor import MlpActor
 from tornadodrone.policy.agent import Agent, training_meta
 from tornadodrone.policy.checkpoint import Checkpoint, apply_checkpoint, find_checkpoint, save_checkpoint
@@ -73,6 +73,7 @@ class TrainProgress(NamedTuple):
     mean_reward: float
     success_rate: float
     eval_success: float
+    phase: str = "learning"  # "random actions" before train.learning_starts, "learning", "evaluating"
 
 
 class TrainResult(NamedTuple):
@@ -181,6 +182,7 @@ class _Run:
         self.t0 = time.perf_counter()
         self.last_ckpt = time.perf_counter()
         self.last_report = (time.perf_counter(), None)
+        self.last_rate, self.last_reward, self.last_success = 0.0, float("nan"), float("nan")
         self.scenarios = [load_profile(p) for name in profile.train.eval_scenarios for p in resolve_scenarios(name)]
         self.last_dump = -1  # TensorBoard step of the last rollout/time dump (one point per step)
         self.progress_file = folder / "progress.csv"
@@ -207,6 +209,9 @@ class _Run:
 
     def evaluate(self, model: TD3) -> None:
         tc, steps = self.profile.train, model.num_timesteps
+        if self.on_progress:
+            self.on_progress(TrainProgress(steps, self.total, self.last_rate, self.last_reward, self.last_success,
+                                           self.eval_success, "evaluating"))  # fmt: skip
         actor = export_actor(model, self.profile, {"steps": steps})
         result = evaluate_actor(actor, self.scenarios, tc.eval_episodes)
         self.last_eval, self.eval_success = steps, result["mean"]
@@ -258,6 +263,7 @@ class _Run:
         prev_t, prev_steps = self.last_report
         rate = (model.num_timesteps - prev_steps) / (now - prev_t) if prev_steps is not None else 0.0
         self.last_report = (now, model.num_timesteps)
+        self.last_rate, self.last_reward, self.last_success = rate, mean_r, succ
         new = not self.progress_file.exists()
         with self.progress_file.open("a", newline="") as f:
             w = csv.writer(f)
@@ -267,7 +273,9 @@ class _Run:
                         round(mean_len, 1), round(succ, 3), len(self.finished)])  # fmt: skip
         self.dump(model)
         if self.on_progress:
-            self.on_progress(TrainProgress(model.num_timesteps, self.total, rate, mean_r, succ, self.eval_success))
+            phase = "random actions" if model.num_timesteps < self.profile.train.learning_starts else "learning"
+            self.on_progress(TrainProgress(model.num_timesteps, self.total, rate, mean_r, succ, self.eval_success,
+                                           phase))  # fmt: skip
 
 
 def _first_difference(a: object, b: object, path: str = "") -> str | None:
@@ -364,6 +372,8 @@ def train(
     _check_counts(steps, seed)
     ckpt: Checkpoint | None = None
     if resume:
+        if out_dir.is_dir():
+            lock_folder(out_dir)  # before reading the checkpoint another resume may be rewriting
         ckpt = find_checkpoint(out_dir)
         profile = _resume_profile(out_dir, profile, seed)
     else:
@@ -386,7 +396,8 @@ def train(
         _rewind_run(out_dir, state)
     run = _Run(profile, out_dir, total, state, on_progress)
     probe = Agent.from_actor(export_actor(model, profile), f"{out_dir}: the actor trained with {profile.name}")
-    for scenario in run.scenarios:  # refuse an eval scenario the actor cannot fly before training, not after
+    table = [load_profile(p) for p in resolve_scenarios("table")] if profile.train.final_eval_episodes else []
+    for scenario in [*run.scenarios, *table]:  # refuse a scenario the actor cannot fly before training, not after
         probe.check(scenario)
     remaining = max(0, total - model.num_timesteps)
     if remaining:
