@@ -102,3 +102,26 @@ def test_emulate_says_which_world_it_flies(args, world):
         proc.communicate(timeout=10)
     finally:
         proc.kill()
+
+
+def test_emulate_keeps_serving_when_its_output_pipe_closes():
+    """`tornado emulate | head -1`: the reader leaves after the ready line; the emulator goes on, then stops cleanly."""
+    proc = _start()
+    try:
+        uri = _ready(proc)
+        proc.stdout.close()  # as head does after its one line
+        proc.stdout = None
+        host, port = uri.removeprefix("udp://").split(":")
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.settimeout(5)
+        for k in range(20):  # status lines meanwhile hit the closed pipe; every echo still comes back
+            payload = f"e{k}".encode()
+            sock.sendto(crtp.encode(crtp.LINKCTRL, crtp.LINK_ECHO, payload), (host, int(port)))
+            while crtp.parse(sock.recv(64)).data != payload:
+                pass
+        proc.send_signal(signal.SIGINT)  # its "stopped:" line goes to the closed pipe too
+        _, err = proc.communicate(timeout=10)
+        assert proc.returncode == 0, err[-2000:]
+        assert "Broken pipe" not in err and "cannot listen" not in err and "Traceback" not in err
+    finally:
+        proc.kill()

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from safetensors.numpy import save_file
 from typer.testing import CliRunner
 
@@ -271,13 +272,14 @@ def test_report_out_onto_an_existing_report_needs_force(tmp_path):
     assert (rep / "report.md").read_text() == "old"
 
 
-def test_force_clears_only_report_outputs(tmp_path):
+def test_force_clears_only_what_an_earlier_report_recorded(tmp_path):
     rep = tmp_path / "rep"
-    (rep / "figures").mkdir(parents=True)
+    outdir.prepare_output_folder(rep, owned=["report.md", "figures"])  # a first report records its names
+    (rep / "figures").mkdir()
     (rep / "report.md").write_text("old")
     (rep / "keep.txt").write_text("mine")
-    outdir.prepare_output_folder(rep, force=True, stale=outdir.is_report_entry)
-    assert sorted(p.name for p in rep.iterdir()) == ["keep.txt"]
+    outdir.prepare_output_folder(rep, force=True, owned=["report.md", "figures"])
+    assert {p.name for p in rep.iterdir()} - {outdir.LOCK} == {outdir.MANIFEST, "keep.txt"}
 
 
 def test_oserror_anywhere_in_a_command_is_one_line_naming_the_path(tmp_path, monkeypatch):
@@ -391,3 +393,131 @@ def test_malformed_headers_are_policy_errors(tmp_path, blob):  # fmt: skip
                                   ["check"]])  # fmt: skip
 def test_malformed_options_are_one_line_too(args):
     assert "see --help" in error_line(invoke(*args))
+
+
+def test_report_force_keeps_the_users_own_files(tmp_path):
+    runs = tmp_path / "agent"
+    assert invoke("eval", "--scenario", "spl", "--episodes", "2", "--seed", "1", "--out", runs).exit_code == 0
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    mine = {"notes.md": "my notes", "data.csv": "a,b\n1,2\n", "README.md": "# mine"}
+    for name, text in mine.items():
+        (rep / name).write_text(text)
+    assert invoke("report", runs, "--out", rep, "--force").exit_code == 0
+    assert invoke("report", runs, "--out", rep, "--force").exit_code == 0  # and again, over its own report
+    for name, text in mine.items():
+        assert (rep / name).read_text() == text
+    assert (rep / "report.md").is_file()
+
+
+def test_eval_force_keeps_a_user_folder_that_looks_like_a_scenario(tmp_path):
+    out = tmp_path / "ev"
+    thesis = out / "results"
+    thesis.mkdir(parents=True)
+    (thesis / "summary.json").write_text("{}")
+    (thesis / "thesis.tex").write_text("\\chapter{}")
+    args = ["eval", "--scenario", "spl", "--episodes", "2", "--seed", "1", "--out", out, "--force"]
+    assert invoke(*args).exit_code == 0
+    assert invoke(*args[:2], "lmpl", *args[3:]).exit_code == 0  # the old run's spl goes, the user's folder stays
+    assert (thesis / "thesis.tex").read_text() == "\\chapter{}"
+    assert (out / "lmpl").is_dir() and not (out / "spl").exists()
+
+
+def test_force_never_overwrites_an_entry_no_run_recorded(tmp_path):
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    (rep / "report.md").write_text("my own report")
+    (rep / "figures").mkdir()
+    line = error_line(invoke("report", tmp_path / "none", "--out", rep, "--force"))
+    assert "report.md" in line or "none" in line
+    runs = tmp_path / "agent"
+    assert invoke("eval", "--scenario", "spl", "--episodes", "2", "--seed", "1", "--out", runs).exit_code == 0
+    line = error_line(invoke("report", runs, "--out", rep, "--force"))
+    assert "report.md" in line and "not written here by tornado" in line
+    assert (rep / "report.md").read_text() == "my own report"
+
+
+@pytest.mark.parametrize("name", ["x/../../elsewhere/spl", "../other/spl", "/abs/spl", "..", ".hidden", "a\nb", "a\\b"])
+def test_a_scenario_name_in_run_json_never_leaves_the_run_folder(tmp_path, name):
+    out = tmp_path / "ev"
+    assert invoke("eval", "--scenario", "spl", "--episodes", "2", "--seed", "1", "--out", out).exit_code == 0
+    meta = json.loads((out / "run.json").read_text())
+    meta["scenarios"] = [name]
+    (out / "run.json").write_text(json.dumps(meta))
+    before = sorted(str(p) for p in tmp_path.rglob("*"))
+    assert "plain folder name" in error_line(invoke("report", out, "--out", tmp_path / "rep"))
+    assert "plain folder name" in error_line(invoke("replay", out, "--scenario", name))
+    assert sorted(str(p) for p in tmp_path.rglob("*")) == before  # nothing written, inside or outside
+
+
+def test_a_folder_another_command_is_writing_is_refused_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "ev"
+    out.mkdir()
+    # Another process holds the folder's lock, as a running `baseline --out ev` does; it says when it has it.
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import sys, pathlib; from tornadodrone import outdir; outdir.lock_folder(pathlib.Path(sys.argv[1])); "
+        "print('locked', flush=True); sys.stdin.read()"), str(out)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        line = error_line(invoke("baseline", "--scenario", "spl", "--episodes", "1", "--out", out, "--force"))
+        assert "another tornado command" in line and f"pid {holder.pid}" in line
+    finally:
+        holder.stdin.close()
+        holder.wait(timeout=60)
+    assert invoke("baseline", "--scenario", "spl", "--episodes", "1", "--out", out, "--force").exit_code == 0
+
+
+@pytest.mark.parametrize("bad", ["new\nline.yaml", "esc\x1b[31mred.yaml"])
+def test_a_path_with_a_control_character_stays_one_escaped_line(tmp_path, bad):
+    res = invoke("check", tmp_path / bad)
+    line = error_line(res)
+    assert "\x1b" not in res.stderr and ("\\n" in line or "\\x1b" in line)
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "abc", ""])
+def test_a_numba_thread_count_it_cannot_start_with_is_one_line(monkeypatch, value):
+    monkeypatch.setenv("NUMBA_NUM_THREADS", value)
+    line = error_line(invoke("eval", "--scenario", "spl", "--episodes", "1"))
+    assert "NUMBA_NUM_THREADS" in line
+
+
+def test_numba_caches_under_the_temp_folder_when_install_and_home_are_read_only(tmp_path):
+    from tornadodrone import numba_cache_dir
+
+    pkg, home = tmp_path / "pkg", tmp_path / "home"
+    read_only = lambda p: p not in (pkg, home)  # noqa: E731
+    assert numba_cache_dir(pkg, home, tmp_path, writable=read_only).parent == tmp_path
+    assert numba_cache_dir(pkg, home, tmp_path, writable=lambda p: p == pkg) is None  # numba's own choice
+    assert numba_cache_dir(pkg, home, tmp_path, writable=lambda p: p == home) is None
+
+
+def test_a_radio_uri_without_a_crazyradio_is_one_line_exit_3(tmp_path):
+    profile = yaml.safe_load((Path(__file__).parents[1] / "profiles" / "flight" / "dry-run.yaml").read_text())
+    profile["flight"]["uri"] = "radio://0/80/2M"
+    path = tmp_path / "radio.yaml"
+    path.write_text(yaml.safe_dump(profile))
+    res = invoke("fly", "--profile", path, "--out", tmp_path / "flight")
+    errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error: ")]
+    assert res.exit_code == 3 and "Traceback" not in res.output, res.output
+    assert len(errors) == 1 and "radio://0/80/2M: cannot open the link" in errors[0]
+
+
+def test_a_file_size_limit_names_the_file_it_stopped(tmp_path):
+    """`ulimit -f` (or a full disk): the one line names the file the write failed on."""
+    import subprocess
+    import sys
+
+    def limit() -> None:
+        # 2 MB: room for numba's cached kernels (about 1 MB at most), not for 500 episodes' traces.npz (3 MB)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (2_000_000, 2_000_000))
+
+    res = subprocess.run([sys.executable, "-m", "tornadodrone.cli", "-q", "eval", "--scenario", "spl", "--episodes",
+                          "500", "--seed", "1", "--out", str(tmp_path / "ev")], capture_output=True, text=True,
+                         preexec_fn=limit, timeout=600, check=False)  # fmt: skip
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2 and len(lines) == 1, res.stderr[-2000:]
+    assert str(tmp_path / "ev") in lines[0] and "File too large" in lines[0]

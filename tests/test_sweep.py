@@ -260,3 +260,42 @@ def test_an_unreachable_cluster_leaves_no_sweep_folder(tmp_path, monkeypatch):
     with pytest.raises(BadInputError, match="cannot connect"):
         run_sweep(write_sweep(tmp_path, seeds=[1]), tmp_path / "kept", address="10.255.255.1:6379")
     assert (tmp_path / "kept" / "notes.txt").read_text() == "mine"  # a folder that was there stays
+
+
+def test_resume_never_loads_tunes_pickles_and_plans_from_the_trial_folders(tmp_path):
+    """A crafted ``ray/tuner.pkl`` runs nothing: resume reads trial.json files and the profile, and removes ray/."""
+    import pickle
+
+    from tornadodrone.sweep.run import TRIAL_ID, resume_plan, run_sweep
+
+    out = tmp_path / "out"
+    (out / "ray").mkdir(parents=True)
+    write_sweep(out, seeds=[1, 2, 3])  # sweep.yaml and base.yaml, as a sweep folder holds them
+    marker = tmp_path / "pwned"
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    (out / "ray" / "tuner.pkl").write_bytes(pickle.dumps(Payload()))
+    for trial, seed, finished in (("a1", 1, True), ("b2", 2, False)):  # seed 3 never started
+        run = out / "trials" / trial / "train"
+        run.mkdir(parents=True)
+        (out / "trials" / trial / "trial.json").write_text(json.dumps({"trial_id": trial, "seed": seed, "params": {}}))
+        if finished:
+            (run / "train.json").write_text(json.dumps({"steps": 10, "wall_s": 1.0}))
+    from tornadodrone.sweep.config import load_sweep_profile
+
+    prof, base = load_sweep_profile(out / "sweep.yaml")
+    plan = resume_plan(prof, base, out)
+    assert plan.new_samples == 0
+    assert sorted((c["seed"], c.get(TRIAL_ID)) for c in plan.configs) == [(2, "b2"), (3, None)]
+    # Every trial finished: resume writes the results without starting Ray, and never unpickles.
+    (out / "trials" / "b2" / "train" / "train.json").write_text(json.dumps({"steps": 10, "wall_s": 1.0}))
+    (out / "trials" / "c3" / "train").mkdir(parents=True)
+    (out / "trials" / "c3" / "trial.json").write_text(json.dumps({"trial_id": "c3", "seed": 3, "params": {}}))
+    (out / "trials" / "c3" / "train" / "train.json").write_text(json.dumps({"steps": 10, "wall_s": 1.0}))
+    lines = []
+    run_sweep(None, resume=out, log=lines.append)
+    assert not marker.exists() and not (out / "ray").exists()
+    assert "nothing to run" in lines[-1] and (out / "trials.csv").is_file()

@@ -6,7 +6,10 @@ prints its one-line message and exits with its :attr:`TornadoError.exit_code`.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from enum import IntEnum
+from pathlib import Path
 
 
 class ExitCode(IntEnum):
@@ -42,3 +45,14 @@ class BadInputError(TornadoError, ValueError):
 
 class MissingExtraError(BadInputError):
     """An optional dependency (a pip extra) is not installed (exit 2); the message names the install command."""
+
+
+@contextmanager
+def writing(path: str | Path) -> Iterator[None]:
+    """Name ``path`` in an ``OSError`` raised inside (a full disk or a file-size limit names no file by itself)."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None:
+            exc.filename = str(path)
+        raise

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from tornadodrone.errors import BadInputError
+from tornadodrone.errors import BadInputError, writing
 from tornadodrone.profiles import Profile, dump_profile
 
 SCHEMA_VERSION = 1
@@ -86,8 +86,30 @@ class RunFolderError(BadInputError):
     """A run folder that cannot be read or written; one line naming the file."""
 
 
+MAX_SCENARIO_NAME = 100
+
+
+def scenario_name_problem(name: object) -> str | None:
+    """Why ``name`` cannot name a scenario folder (a path part, a control character, too long), or None.
+
+    A scenario's name becomes a folder and file names (figures, GIFs) under the run and the report:
+    it must stay one plain name inside them.
+    """
+    if not isinstance(name, str) or not name.strip():
+        return "an empty or non-text scenario name"
+    if len(name) > MAX_SCENARIO_NAME:
+        return f"a scenario name longer than {MAX_SCENARIO_NAME} characters"
+    if name.startswith(".") or any(c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name):
+        return (f"scenario name {name!r} is not a plain folder name (no '/', '\\', control characters, "
+                "or a leading '.')")  # fmt: skip
+    return None
+
+
 def scenario_dirname(name: str) -> str:
-    """Folder of scenario ``name`` inside a run folder."""
+    """Folder of scenario ``name`` inside a run folder; :class:`RunFolderError` for a name that is not a plain one."""
+    problem = scenario_name_problem(name)
+    if problem:
+        raise RunFolderError(problem)
     return name.lower()
 
 
@@ -169,10 +191,14 @@ def write_scenario(
         raise ValueError(f"traces: {problem}")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    dump_profile(profile, folder / "profile.yaml")
-    episodes.to_csv(folder / "episodes.csv", index=False)
-    np.savez_compressed(folder / "traces.npz", **{k: traces[k] for k in TRACE_KEYS})
-    (folder / "summary.json").write_text(strict_json(summary))
+    with writing(folder / "profile.yaml"):
+        dump_profile(profile, folder / "profile.yaml")
+    with writing(folder / "episodes.csv"):
+        episodes.to_csv(folder / "episodes.csv", index=False)
+    with writing(folder / "traces.npz"):
+        np.savez_compressed(folder / "traces.npz", **{k: traces[k] for k in TRACE_KEYS})
+    with writing(folder / "summary.json"):
+        (folder / "summary.json").write_text(strict_json(summary))
     return folder
 
 
@@ -184,7 +210,8 @@ def write_run(folder: Path, meta: dict) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "run.json"
-    path.write_text(strict_json({"schema_version": SCHEMA_VERSION, **meta}))
+    with writing(path):
+        path.write_text(strict_json({"schema_version": SCHEMA_VERSION, **meta}))
     return path
 
 
@@ -342,6 +369,12 @@ def read_run(folder: Path) -> RunFolder:
     names = meta.get("scenarios")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise RunFolderError(f"{path}: no 'scenarios' list")
+    for name in names:
+        problem = scenario_name_problem(name)
+        if problem:
+            raise RunFolderError(f"{path}: {problem}")
+    if len({scenario_dirname(n) for n in names}) != len(names):
+        raise RunFolderError(f"{path}: two scenarios share a folder name")
     counts = _episode_counts(meta, names, path)
     run = RunFolder(folder, meta)
     for name in names:

@@ -151,6 +151,9 @@ class CrazyflieLink:
 
         cflib.crtp.init_drivers()
         logging.getLogger("cflib.crazyflie.toccache").setLevel(logging.ERROR)  # a read-only cache folder is no error
+        # cflib logs a failed open (no Crazyradio dongle) with its traceback, then reports it through
+        # connection_failed, which becomes our one-line error below.
+        logging.getLogger("cflib.crazyflie").setLevel(logging.CRITICAL)
         self._cf = Crazyflie(rw_cache=str(cflib_cache_dir()))
         ready, failed = threading.Event(), []
         self._cf.fully_connected.add_callback(lambda uri: ready.set())
@@ -161,7 +164,10 @@ class CrazyflieLink:
             why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise FlightError(f"{self.uri}: cannot open the link ({why})", ExitCode.CONNECT) from None
         if not ready.wait(timeout_s) or failed:
-            why = f" ({str(failed[0]).splitlines()[0]})" if failed else ""
+            why = str(failed[0]).splitlines()[0] if failed and str(failed[0]) else ""
+            if why.startswith("Couldn't load link driver: "):  # no Crazyradio dongle, a USB driver missing
+                raise FlightError(f"{self.uri}: cannot open the link ({why.split(': ', 1)[1]})", ExitCode.CONNECT)
+            why = f" ({why})" if why else ""
             raise FlightError(f"{self.uri}: no Crazyflie answered within {timeout_s:.1f} s{why}", ExitCode.CONNECT)
         if self.controller == "crazyflie-pid":  # the firmware's controllerPid (stabilizer.c: 1 = PID, 0 = auto)
             self._cf.param.set_value("stabilizer.controller", "1")

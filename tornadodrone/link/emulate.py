@@ -7,6 +7,7 @@ drone and pad over VRPN through the feeder of :mod:`tornadodrone.link.vrpn_feede
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -68,9 +69,22 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
     stop = stop or threading.Event()
     tty = out.isatty()
 
+    gone = []  # set once the reader of ``out`` went away (``tornado emulate | head -1``)
+
+    def write(text: str) -> None:
+        """Write to ``out``; a closed pipe stops the status lines, never the emulator."""
+        if gone:
+            return
+        try:
+            out.write(text)
+            out.flush()
+        except (BrokenPipeError, ValueError):  # ValueError: ``out`` closed
+            gone.append(True)
+            if out is sys.stdout:  # so that the interpreter's last flush at exit does not fail either
+                sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the process
+
     def say(line: str) -> None:
-        out.write(("\r\x1b[K" if tty else "") + line + "\n")
-        out.flush()
+        write(("\r\x1b[K" if tty else "") + line + "\n")
 
     emu = CrazyflieEmulator(env, cfg.host, cfg.port, cfg.drone_start_m, cfg.seed,
                             decks=cfg.decks, on_event=say, auto_arm=cfg.auto_arm)  # fmt: skip
@@ -91,8 +105,7 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
             while not stop.wait(cfg.status_period_s):
                 line = emu.status_line()
                 if tty:
-                    out.write("\r\x1b[K" + line)
-                    out.flush()
+                    write("\r\x1b[K" + line)
                 else:
                     say(line)
         finally:

@@ -21,7 +21,7 @@ import torch
 from safetensors.torch import load_file, save_file
 from stable_baselines3 import TD3
 
-from tornadodrone.errors import BadInputError
+from tornadodrone.errors import BadInputError, writing
 
 _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 _FILES = ("weights.safetensors", "optim.pt", "replay.npz", "state.json")
@@ -43,7 +43,11 @@ class Checkpoint(NamedTuple):
 
 def save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
     """Write ``model``'s weights, optimizers, replay buffer and ``state`` to ``folder`` atomically."""
-    folder = Path(folder)
+    with writing(Path(folder).with_name(Path(folder).name + ".tmp")):
+        _save_checkpoint(model, Path(folder), state)
+
+
+def _save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
     tmp = folder.with_name(folder.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)

@@ -5,7 +5,7 @@ Sweep folder layout::
     sweep.yaml            the resolved sweep profile (its ``base`` points at base.yaml)
     base.yaml             the resolved base training profile
     trials/<trial_id>/    trial.json (id, seed, parameters) and train/, the trial's training run folder
-    ray/                  Tune's experiment state (what --resume restores)
+    ray/                  Tune's experiment state (pickled: --resume removes it unread)
     trials.csv, .md       one row per trial: parameters, final success and offset, wall time, steps/s
     seeds.csv, .md        per parameter set, over seeds: mean, std, 95 % CI, IQM
     best.safetensors      the best trial's best actor (success, then offset)

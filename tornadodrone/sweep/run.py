@@ -2,14 +2,19 @@
 
 A trial writes an ordinary training run folder (``SWEEP/trials/<trial_id>/train/``) and reports
 each periodic evaluation to Tune as it lands in ``evals.csv``. A sweep killed at any point
-resumes with Tune's restore; a trial that was running continues from its own training
-checkpoint (``train(resume=True)``), so finished evaluations are not redone.
+resumes from its own files, never from Tune's pickled experiment state (``ray/`` is removed
+unread: loading a file runs no code): the trial folders say which trials finished, which to
+continue from their training checkpoint (``train(resume=True)``, so finished evaluations are not
+redone), and, with the sweep profile, which grid points never started. An ``optuna`` search
+resumes with a fresh searcher for the trials its budget has left.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import csv
+import itertools
 import json
 import os
 import shutil
@@ -17,8 +22,9 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
+import numpy as np
 import yaml
 
 from tornadodrone.errors import BadInputError
@@ -27,7 +33,9 @@ from tornadodrone.sweep.cluster import require_extra
 from tornadodrone.sweep.config import SweepProfile, load_sweep_profile, trial_profile
 from tornadodrone.sweep.results import score, write_results
 
-RAY_DIR = "ray"  # Tune's experiment folder inside the sweep folder
+RAY_DIR = "ray"  # Tune's experiment folder inside the sweep folder (never read back)
+PLANNED = "planned"  # a resumed sweep's param space: grid_search over explicit trial configs
+TRIAL_ID = "trial_id"  # in a planned config: the trial folder to continue
 TRAIN_DIR = "train"  # a trial's training run folder, beside its trial.json
 
 
@@ -36,7 +44,7 @@ class _EvalFeed:
 
     def __init__(self, path: Path, report: Callable[[dict], None]) -> None:
         self.path, self.report = path, report
-        self.seen = len(self._rows())  # rows already there (a resumed trial) were reported before
+        self.seen = 0  # a resumed trial runs in a new Tune experiment: its earlier rows are reported again
 
     def _rows(self) -> list[dict]:
         if not self.path.is_file():
@@ -68,7 +76,8 @@ def trial_fn(config: dict, sweep_dir: str, base: dict, steps: int | None, torch_
     from tornadodrone.policy.checkpoint import CheckpointError, find_checkpoint
     from tornadodrone.policy.train import train
 
-    trial_id = tune.get_context().get_trial_id()
+    config = dict(config.get(PLANNED, config))  # a resumed sweep's trials come as an explicit list
+    trial_id = config.pop(TRIAL_ID, None) or tune.get_context().get_trial_id()
     folder = Path(sweep_dir) / "trials" / trial_id
     run_dir = folder / TRAIN_DIR
     params = {k: v for k, v in config.items() if k != "seed"}
@@ -128,7 +137,9 @@ def _callbacks(log: Callable[[str], None]):
 
 # reuse_actors: a finished trial's worker process runs the next trial, so torch and SB3 are
 # imported once per worker rather than once per trial (~4 s each on this machine).
-def _tuner(prof: SweepProfile, base_data: dict, sweep_dir: Path, log, restore: bool):
+def _tuner(prof: SweepProfile, base_data: dict, sweep_dir: Path, log, planned: list[dict] | None = None,
+           samples: int | None = None):  # fmt: skip
+    """A Tune experiment: the profile's search (``samples`` trials), or exactly the ``planned`` trial configs."""
     from ray import tune
     from ray.tune.schedulers import ASHAScheduler
 
@@ -137,10 +148,8 @@ def _tuner(prof: SweepProfile, base_data: dict, sweep_dir: Path, log, restore: b
                              torch_threads=prof.resources.torch_threads),  # fmt: skip
         {"cpu": prof.resources.cpus},
     )
-    if restore:
-        return tune.Tuner.restore(str(sweep_dir / RAY_DIR), trainable, resume_unfinished=True, resume_errored=True)
     search = None
-    if prof.search.method == "optuna":
+    if planned is None and prof.search.method == "optuna":
         from ray.tune.search.optuna import OptunaSearch
 
         search = OptunaSearch(seed=prof.seeds[0])  # TPE, Optuna's default sampler
@@ -151,9 +160,10 @@ def _tuner(prof: SweepProfile, base_data: dict, sweep_dir: Path, log, restore: b
                                   reduction_factor=prof.early_stop.reduction_factor)  # fmt: skip
     return tune.Tuner(
         trainable,
-        param_space=_param_space(prof),
+        param_space={PLANNED: tune.grid_search(planned)} if planned is not None else _param_space(prof),
         tune_config=tune.TuneConfig(metric="score", mode="max", search_alg=search, scheduler=scheduler,
-                                    num_samples=prof.search.trials, trial_dirname_creator=_trial_dirname,
+                                    num_samples=1 if planned is not None else samples or prof.search.trials,
+                                    trial_dirname_creator=_trial_dirname,
                                     max_concurrent_trials=prof.resources.max_concurrent,
                                     reuse_actors=True),  # fmt: skip
         run_config=tune.RunConfig(name=RAY_DIR, storage_path=str(sweep_dir), verbose=0, callbacks=_callbacks(log)),
@@ -177,7 +187,7 @@ def run_sweep(
         profile_path: the sweep profile (ignored with ``resume``: the folder's sweep.yaml is used).
         out_dir: the sweep folder (default ``runs/sweep-<name>-<time>``).
         address: Ray address (``auto``, ``ray://HOST:10001``); None starts a local Ray.
-        resume: a sweep folder whose Tune experiment to restore.
+        resume: a sweep folder to continue (see the module docstring: from its trial folders).
         log: receives one line per evaluation and per finished trial.
 
     Raises:
@@ -189,8 +199,8 @@ def run_sweep(
     made: Path | None = None  # the top folder this call creates for a new sweep
     if resume is not None:
         sweep_dir = Path(resume).resolve()
-        if not (sweep_dir / "sweep.yaml").is_file() or not (sweep_dir / RAY_DIR).is_dir():
-            raise BadInputError(f"{resume}: not a sweep folder to resume (no sweep.yaml and {RAY_DIR}/)")
+        if not (sweep_dir / "sweep.yaml").is_file() or not (sweep_dir / "base.yaml").is_file():
+            raise BadInputError(f"{resume}: not a sweep folder to resume (no sweep.yaml and base.yaml)")
         prof, base = load_sweep_profile(sweep_dir / "sweep.yaml")
         require_sweep_extra(prof)
     else:
@@ -202,6 +212,13 @@ def run_sweep(
         made = next((p for p in (*reversed(sweep_dir.parents), sweep_dir) if not p.exists()), None)
         sweep_dir.mkdir(parents=True, exist_ok=True)  # a bad --out fails here, before Ray starts
     t0 = time.perf_counter()
+    plan = None
+    if resume is not None:
+        plan = resume_plan(prof, base, sweep_dir)
+        shutil.rmtree(sweep_dir / RAY_DIR, ignore_errors=True)  # Tune's pickles: removed, never loaded
+        if not plan.configs and not plan.new_samples:
+            log("every trial had finished; nothing to run")
+            return write_results(sweep_dir, time.perf_counter() - t0)
     try:
         connect(address)
     except BadInputError:
@@ -215,10 +232,16 @@ def run_sweep(
     base_data = base.model_dump(mode="json")
     # Save Tune's experiment state often: it is small, and a kill then loses at most a second.
     os.environ.setdefault("TUNE_GLOBAL_CHECKPOINT_S", "1")
-    if resume is not None and not _can_restore(sweep_dir):
-        raise BadInputError(f"{resume}: Tune's experiment state is missing or unreadable")
-    results = _tuner(prof, base_data, sweep_dir, log, restore=resume is not None).fit()
-    errors = [r.error for r in results if r.error is not None]
+    if plan is None:
+        grids = [_tuner(prof, base_data, sweep_dir, log).fit()]
+    else:
+        log(f"resuming: {len(plan.configs)} trial(s) to continue or start, {plan.new_samples} new sample(s)")
+        grids = []
+        if plan.configs:
+            grids.append(_tuner(prof, base_data, sweep_dir, log, planned=plan.configs).fit())
+        if plan.new_samples:
+            grids.append(_tuner(prof, base_data, sweep_dir, log, samples=plan.new_samples).fit())
+    errors = [r.error for results in grids for r in results if r.error is not None]
     if errors:
         log(f"{len(errors)} trial(s) failed; first: {str(errors[0]).splitlines()[0]}")
         print(errors[0], file=sys.stderr)
@@ -245,7 +268,65 @@ def _remove_empty(path: Path, top: Path) -> None:
             return
 
 
-def _can_restore(sweep_dir: Path) -> bool:
-    from ray import tune
+class ResumePlan(NamedTuple):
+    configs: list[dict]  # trial configs to run: unfinished trials (with their folder's id) and unstarted grid points
+    new_samples: int  # optuna: trials the budget has left, for a fresh searcher
 
-    return tune.Tuner.can_restore(str(sweep_dir / RAY_DIR))
+
+def _recorded_trials(sweep_dir: Path) -> list[dict]:
+    """``trial.json`` of every trial folder, with ``finished`` (its training run wrote ``train.json``)."""
+    found = []
+    for folder in sorted((sweep_dir / "trials").glob("*")) if (sweep_dir / "trials").is_dir() else ():
+        try:
+            info = json.loads((folder / "trial.json").read_text())
+        except (OSError, ValueError, RecursionError):
+            continue  # a trial killed before it wrote trial.json: its grid point runs again
+        if not isinstance(info, dict) or not isinstance(info.get("params"), dict) or \
+                not isinstance(info.get("seed"), int) or info.get("trial_id") != folder.name:
+            continue
+        found.append({**info, "finished": (folder / TRAIN_DIR / "train.json").is_file()})
+    return found
+
+
+def _grid_points(prof: SweepProfile) -> list[dict]:
+    """Every config a grid sweep runs: repeats x seeds x grid values (other kinds drawn with the first seed)."""
+    rng = np.random.default_rng(prof.seeds[0])
+    names = list(prof.search.space)
+    axes = [prof.search.space[n].grid if prof.search.space[n].kind == "grid" else [None] for n in names]
+    points = []
+    for _ in range(prof.search.trials):
+        for seed in prof.seeds:
+            for values in itertools.product(*axes):
+                config = {"seed": seed}
+                for name, value in zip(names, values, strict=True):
+                    config[name] = value if value is not None else _draw(prof.search.space[name], rng)
+                points.append(config)
+    return points
+
+
+def _draw(p, rng: np.random.Generator):
+    if p.kind == "choice":
+        return p.choice[int(rng.integers(len(p.choice)))]
+    if p.kind == "uniform":
+        return float(rng.uniform(*p.uniform))
+    if p.kind == "loguniform":
+        return float(np.exp(rng.uniform(np.log(p.loguniform[0]), np.log(p.loguniform[1]))))
+    return int(rng.integers(p.randint[0], p.randint[1]))
+
+
+def resume_plan(prof: SweepProfile, base, sweep_dir: Path) -> ResumePlan:
+    """What a resumed sweep still has to run, from its trial folders and its profile alone."""
+    recorded = _recorded_trials(sweep_dir)
+    configs = [{"seed": t["seed"], **t["params"], TRIAL_ID: t["trial_id"]} for t in recorded if not t["finished"]]
+    if prof.search.method == "optuna":
+        return ResumePlan(configs, max(0, prof.search.trials - len(recorded)))
+    grid = [n for n, p in prof.search.space.items() if p.kind == "grid"]
+    key = lambda c: json.dumps([c["seed"], *(c[n] for n in grid)])  # noqa: E731 - a grid point's identity
+    started = collections.Counter(key({"seed": t["seed"], **t["params"]}) for t in recorded
+                                  if all(n in t["params"] for n in grid))  # fmt: skip
+    for point in _grid_points(prof):
+        if started[key(point)]:
+            started[key(point)] -= 1
+        else:
+            configs.append(point)
+    return ResumePlan(configs, 0)
