@@ -72,6 +72,7 @@ nav:
   - Sweeps: sweeps.md
   - Flight: flight.md
   - Emulator: emulator.md
+  - Examples: examples.md
   - API reference:
       - tornadodrone.env: api/env.md
       - tornadodrone.calibration: api/calibration.md

@@ -78,15 +78,23 @@ def test_tables_have_the_rows_and_match_episode_data(runs, tmp_path):
     assert "results.csv" in report
 
 
-def test_report_embeds_one_short_animation_per_scenario(runs, tmp_path):
+def test_report_embeds_one_short_animation_per_scenario_with_every_run_side_by_side(runs, tmp_path):
     out = build(runs, tmp_path / "rep")
     report = (out / "report.md").read_text()
     gifs = sorted((out / "animations").glob("*.gif"))
     assert [g.name for g in gifs] == ["lmpl-wd-8500.gif", "spl.gif"]
     for gif in gifs:
-        assert f"animations/{gif.name}" in report
+        line = next(ln for ln in report.splitlines() if f"animations/{gif.name}" in ln)
+        assert "agent" in line and "baseline: ekf-pid" in line  # both runs, on the same episode seed
         with Image.open(gif) as im:
-            assert 2 <= im.n_frames <= 13 and im.size == (288, 288)
+            assert 2 <= im.n_frames <= 13 and im.size == (2 * 360, 360)  # one 360 px panel per run
+
+
+def test_report_overlays_every_runs_offsets(runs, tmp_path):
+    out = build(runs, tmp_path / "rep")
+    assert "figures/offsets.png" in (out / "report.md").read_text()
+    with Image.open(out / "figures" / "offsets.png") as im:
+        assert im.size[0] > 400 and im.size[1] > 200
 
 
 def test_replay_writes_a_gif_of_the_episode(runs, tmp_path):

@@ -4,7 +4,8 @@
 scenario, metric, value, ci_low, ci_high); the ``table*.md`` files are the wide tables to read.
 ``comparison.md`` / ``comparison.csv`` set each eval run against each baseline run, per scenario
 (present when the report has both kinds).
-``animations/<scenario>.gif`` is one short replay per scenario (the first run that has it).
+``animations/<scenario>.gif`` is one short replay per scenario: the same episode seed flown by every
+run that has it, side by side. ``figures/offsets.png`` overlays the runs' offset distributions.
 """
 
 from __future__ import annotations
@@ -13,14 +14,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import pandas as pd
 
+from tornadodrone.errors import writing
 from tornadodrone.profiles import load_profile
 from tornadodrone.report import figures, paper, replay, tables
-from tornadodrone.report.runs import EvalRun, ReportError, TrainRun, load_run, unique_names
+from tornadodrone.report.runs import EvalRun, ReportError, ScenarioRun, TrainRun, load_run, unique_names
 
-REPORT_GIF_FRAMES = 12  # per scenario: small and quick (about 0.2 s per frame to draw)
-REPORT_GIF_PX = (288, 288)
+REPORT_GIF_FRAMES = 12  # per scenario: small and quick (about 0.2 s per frame and panel to draw)
+REPORT_GIF_PX = (360, 360)  # per run's panel
 REPORT_GIF_FPS = 4.0
 
 
@@ -48,6 +51,12 @@ TABLES = [
 ]  # fmt: skip
 
 
+def output_entries() -> list[str]:
+    """The names a report (or a sweep's report) writes directly into its folder."""
+    tables = [f"{t.stem}.md" for t in TABLES] + [f"{t.stem}.csv" for t in TABLES if t.show]
+    return ["report.md", "figures", "animations", "results.csv", "trials.md", "seeds.md", *tables]
+
+
 def _per_scenario(value: object) -> str:
     """A run.json field that is one value or ``{scenario: value}``, as text (``8``; ``SPL 8, LMPL 4``)."""
     if isinstance(value, dict):
@@ -71,8 +80,18 @@ def _slug(name: str) -> str:
     return name.replace("/", "-")
 
 
+def _same_episode(sc: ScenarioRun, seed: int) -> int | None:
+    """The index of the episode flown with episode seed ``seed`` in ``sc``, if it has one."""
+    hits = np.flatnonzero(sc.episodes["seed"].to_numpy().astype(str) == str(seed))
+    return int(hits[0]) if len(hits) else None
+
+
 def _animations(evals: list[EvalRun], out_dir: Path) -> list[str]:
-    """One short GIF per scenario, of the episode the trajectory figure shows, from the first run that has it."""
+    """One short GIF per scenario: the episode the trajectory figure shows, flown by every run that has it.
+
+    The first run with the scenario picks the episode; the others fly the same episode seed, side
+    by side (agent and baseline on the same pad, wind and start).
+    """
     md, done = ["## Episodes", ""], set()
     for run in evals:
         for name, sc in run.scenarios.items():
@@ -80,10 +99,18 @@ def _animations(evals: list[EvalRun], out_dir: Path) -> list[str]:
                 continue
             done.add(name)
             episode = figures.representative_episode(sc)
-            path = replay.replay_scenario(sc, episode, out_dir / "animations" / f"{name.lower()}.gif",
-                                          max_frames=REPORT_GIF_FRAMES, play_fps=REPORT_GIF_FPS,
-                                          size_px=REPORT_GIF_PX)  # fmt: skip
-            md.append(f"![{name} episode {episode} ({run.label})](animations/{path.name})")
+            seed = sc.episodes["seed"].iloc[episode]
+            panels = [(run.label, sc, episode)]
+            for other in evals:
+                twin = other.scenarios.get(name) if other is not run else None
+                k = None if twin is None else _same_episode(twin, seed)
+                if k is not None:
+                    panels.append((other.label, twin, k))
+            path = replay.replay_side_by_side(panels, out_dir / "animations" / f"{name.lower()}.gif",
+                                              max_frames=REPORT_GIF_FRAMES, play_fps=REPORT_GIF_FPS,
+                                              size_px=REPORT_GIF_PX)  # fmt: skip
+            who = ", ".join(label for label, _, _ in panels)
+            md.append(f"![{name} episode seed {seed} ({who})](animations/{path.name})")
     return [*md, ""]
 
 
@@ -129,18 +156,24 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
         df = table.make(evals)
         text = tables.to_markdown(table.show(df) if table.show else df)
         if "md" in formats:
-            (out_dir / f"{table.stem}.md").write_text(f"## {table.title}\n\n{text}")
+            with writing(out_dir / f"{table.stem}.md"):
+                (out_dir / f"{table.stem}.md").write_text(f"## {table.title}\n\n{text}")
         if table.show and "csv" in formats:
-            df.to_csv(out_dir / f"{table.stem}.csv", index=False)
+            with writing(out_dir / f"{table.stem}.csv"):
+                df.to_csv(out_dir / f"{table.stem}.csv", index=False)
         md += [f"## {table.title}", "", text]
         if table.note:
             md += [table.note, ""]
     if evals and "csv" in formats:
-        tables.tidy_results(evals).to_csv(out_dir / "results.csv", index=False)
+        with writing(out_dir / "results.csv"):
+            tables.tidy_results(evals).to_csv(out_dir / "results.csv", index=False)
         md += ["All numbers in long format (run, scenario, metric, value, ci_low, ci_high): `results.csv`.", ""]
     if evals:
         md += _animations(evals, out_dir)
     md += ["## Figures", ""]
+    if evals:
+        p = figures.offsets_figure(evals, fig_dir / "offsets.png")
+        md.append(f"![touchdown offsets of every run](figures/{p.name})")
     for run in evals:
         for name, sc in run.scenarios.items():
             slug = f"{_slug(run.name)}_{name.lower()}"
@@ -159,5 +192,6 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
         p = figures.reward_figure(cfg, fig_dir / "reward.png")
         md.append(f"![reward function](figures/{p.name})")
     report = out_dir / "report.md"
-    report.write_text("\n".join(md) + "\n")
+    with writing(report):
+        report.write_text("\n".join(md) + "\n")
     return report

@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 from tornadodrone.env import wind  # noqa: E402
 from tornadodrone.env.reward import landing_reward  # noqa: E402
 from tornadodrone.env.world import World  # noqa: E402
+from tornadodrone.errors import writing  # noqa: E402
 from tornadodrone.evaluation import metrics  # noqa: E402
 from tornadodrone.profiles import EnvConfig, load_profile  # noqa: E402
 from tornadodrone.report.runs import EvalRun, ScenarioRun, TrainRun  # noqa: E402
@@ -23,8 +24,11 @@ DRONE, PAD, IMPELLER = "tab:blue", "tab:red", "tab:green"
 def save_figure(fig: plt.Figure, path: Path) -> Path:
     """Lay out, write ``path`` (PNG, 90 dpi) and close ``fig``; return ``path``."""
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        with writing(path):
+            fig.savefig(path, dpi=90)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -117,6 +121,39 @@ def wind_recognition_figure(run: EvalRun, path: Path) -> Path:
     ax.set_ylim(-0.2, 1.05)
     ax.legend(ncol=3, fontsize=7)
     ax.set_title(f"Wind recognition: {run.label}")
+    return save_figure(fig, path)
+
+
+def offsets_figure(runs: list[EvalRun], path: Path) -> Path:
+    """Every run's touchdown offsets [cm] over its landings, overlaid, one panel per scenario (empirical CDFs).
+
+    A curve to the left lands closer; the legend names each run with its mean.
+    """
+    names = list(dict.fromkeys(n for r in runs for n in r.scenarios))
+    cols = min(5, len(names))
+    rows = -(-len(names) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.8 * rows), squeeze=False, sharex=True)
+    for ax, name in zip(axes.flat, names, strict=False):
+        for run in runs:
+            if name not in run.scenarios:
+                continue
+            ep = run.scenarios[name].episodes
+            off = np.sort(ep.loc[ep["outcome"] == "success", "touchdown_offset_cm"].dropna().to_numpy(float))
+            if len(off):
+                ax.step(off, np.arange(1, len(off) + 1) / len(off), where="post",
+                        label=f"{run.label} ({off.mean():.2f} cm)")  # fmt: skip
+        ax.set_title(name, fontsize=10)
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:  # no landings in any run: no curve to name
+            ax.legend(fontsize=6, loc="lower right")
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("touchdown offset [cm]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("share of landings")
+    fig.suptitle("Touchdown offsets of every run (empirical CDF over the landings)")
+    fig.tight_layout()
     return save_figure(fig, path)
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from tornadodrone.env import wind
 from tornadodrone.env.render import SceneFrame, SceneRenderer, scene_limits
+from tornadodrone.errors import writing
 from tornadodrone.profiles import load_profile
 from tornadodrone.report.runs import EvalRun, ReportError, ScenarioRun, load_run
 
@@ -61,20 +62,39 @@ def episode_frames(sc: ScenarioRun, episode: int, fps: float, max_frames: int | 
     return frames
 
 
+def _draw(frames: list[SceneFrame], limits_m: np.ndarray, title: str, size_px: tuple[int, int]) -> list[np.ndarray]:
+    renderer = SceneRenderer(limits_m, size_px=size_px, title=title)
+    images = [renderer.rgb(f) for f in frames]
+    renderer.close()
+    return images
+
+
 def write_animation(frames: list[SceneFrame], out: Path, limits_m: np.ndarray, title: str, fps: float,
                     size_px: tuple[int, int] = (480, 480)) -> Path:  # fmt: skip
     """Draw ``frames`` and write them to ``out`` (.gif with Pillow, .mp4 with ffmpeg) playing at ``fps``."""
+    _check_suffix(out)
+    return _write_images(_draw(frames, limits_m, title, size_px), out, fps)
+
+
+def _check_suffix(out: Path) -> None:
     suffix = out.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise ReportError(f"{out}: write a .gif or an .mp4")
     if suffix == ".mp4":
         try:
-            import imageio_ffmpeg
+            import imageio_ffmpeg  # noqa: F401
         except ImportError:
             raise ReportError(f"{out}: MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); or a .gif") from None
-    renderer = SceneRenderer(limits_m, size_px=size_px, title=title)
-    images = [renderer.rgb(f) for f in frames]
-    renderer.close()
+
+
+def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
+    """(H, W, 3) uint8 images as a GIF (Pillow) or an MP4 (ffmpeg) playing at ``fps``."""
+    with writing(out):
+        return _write_images_to(images, out, fps)
+
+
+def _write_images_to(images: list[np.ndarray], out: Path, fps: float) -> Path:
+    suffix = out.suffix.lower()
     out.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".gif":
         from PIL import Image
@@ -82,6 +102,9 @@ def write_animation(frames: list[SceneFrame], out: Path, limits_m: np.ndarray, t
         pics = [Image.fromarray(im).quantize(colors=128, method=Image.Quantize.FASTOCTREE) for im in images]
         pics[0].save(out, save_all=True, append_images=pics[1:], duration=round(1000 / fps), loop=0, optimize=True)
     else:
+        import imageio_ffmpeg
+
+        size_px = (images[0].shape[1], images[0].shape[0])
         writer = imageio_ffmpeg.write_frames(str(out), size_px, fps=fps, macro_block_size=16, quality=6)
         writer.send(None)
         for im in images:
@@ -98,11 +121,44 @@ def replay_scenario(sc: ScenarioRun, episode: int, out: Path, fps: float = 10.0,
     if not frames:
         raise ReportError(f"{sc.folder}: episode {episode} has no traced steps")
     points = np.concatenate([frames[-1].trail, np.array([f.pad_pos for f in frames])])
-    title = f"{sc.name} ep {episode} ({sc.episodes.iloc[episode]['outcome']})"
+    title = episode_title(sc, episode)
     if play_fps is None:  # real time
         gaps = np.diff([f.t_s for f in frames])
         play_fps = 1.0 / float(np.median(gaps)) if len(gaps) and np.median(gaps) > 0 else fps
     return write_animation(frames, Path(out), scene_limits(points), title, play_fps, size_px)
+
+
+def episode_title(sc: ScenarioRun, episode: int, run_label: str = "") -> str:
+    """``run label`` over ``SCENARIO ep k (outcome, offset)``: two short lines that fit a small frame."""
+    row = sc.episodes.iloc[episode]
+    offset = row.get("touchdown_offset_cm")
+    landed = f", {offset:.1f} cm" if row["outcome"] == "success" and offset == offset else ""
+    line = f"{sc.name} ep {episode} ({row['outcome']}{landed})"
+    return f"{run_label}\n{line}" if run_label else line
+
+
+def replay_side_by_side(panels: list[tuple[str, ScenarioRun, int]], out: Path, fps: float = 10.0,
+                        max_frames: int | None = None, play_fps: float | None = None,
+                        size_px: tuple[int, int] = (360, 360)) -> Path:  # fmt: skip
+    """One animation of several runs' episodes, side by side on the same axes limits and clock.
+
+    ``panels``: (run label, scenario run, episode index) per panel, left to right. Each panel is
+    ``size_px``; an episode that ends sooner holds its last frame while the others go on.
+    """
+    _check_suffix(Path(out))
+    sets = [episode_frames(sc, ep, fps, max_frames) for _, sc, ep in panels]
+    if not all(sets):
+        raise ReportError(f"{out}: an episode has no traced steps")
+    points = np.concatenate([np.concatenate([f[-1].trail, np.array([x.pad_pos for x in f])]) for f in sets])
+    limits = scene_limits(points)
+    drawn = [_draw(f, limits, episode_title(sc, ep, label), size_px)
+             for f, (label, sc, ep) in zip(sets, panels, strict=True)]  # fmt: skip
+    n = max(len(d) for d in drawn)
+    images = [np.hstack([d[min(k, len(d) - 1)] for d in drawn]) for k in range(n)]
+    if play_fps is None:
+        gaps = np.diff([f.t_s for f in max(sets, key=len)])
+        play_fps = 1.0 / float(np.median(gaps)) if len(gaps) and np.median(gaps) > 0 else fps
+    return _write_images(images, Path(out), play_fps)
 
 
 def replay(run_dir: Path, scenario: str, episode: int, out: Path | None = None, fps: float = 10.0,
