@@ -521,3 +521,44 @@ def test_a_file_size_limit_names_the_file_it_stopped(tmp_path):
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert res.returncode == 2 and len(lines) == 1, res.stderr[-2000:]
     assert str(tmp_path / "ev") in lines[0] and "File too large" in lines[0]
+
+
+def test_an_evaluation_whose_traces_cannot_fit_is_refused_before_it_starts(tmp_path):
+    from tornadodrone.evaluation.runner import TRACE_BYTES_PER_STEP, machine_memory_bytes
+
+    have = machine_memory_bytes()
+    assert have is not None  # Linux says
+    profile = tmp_path / "long.yaml"
+    profile.write_text("name: LONG\nenv: {episode_s: 3600.0}\n")  # 108 000 policy steps at 30 Hz
+    assert 10_000 * 108_000 * TRACE_BYTES_PER_STEP > have / 2
+    line = error_line(invoke("baseline", "--scenario", profile, "--episodes", "10000", "--out", tmp_path / "o"))
+    assert "GiB of traces" in line and "--episodes" in line
+    assert not (tmp_path / "o" / "long").exists()
+
+
+def test_a_memory_error_anywhere_is_one_line(monkeypatch):
+    import tornadodrone.cli as cli
+
+    def explode(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(cli, "_load_scenarios", explode)
+    line = error_line(invoke("baseline", "--scenario", "spl", "--episodes", "1"))
+    assert "not enough memory" in line
+
+
+@pytest.mark.parametrize("damage", ["nan", "text"])
+def test_nan_or_text_traces_are_one_line_in_report_and_replay(tmp_path, damage):
+    out = tmp_path / "ev"
+    assert invoke("eval", "--scenario", "spl", "--episodes", "2", "--seed", "1", "--out", out).exit_code == 0
+    path = out / "spl" / "traces.npz"
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    if damage == "nan":
+        arrays["drone_pos"][0, 0, 0] = np.nan
+    else:
+        arrays["pad_pos"] = arrays["pad_pos"].astype(str)
+    np.savez(path.with_suffix(""), **arrays)
+    line = error_line(invoke("report", out, "--out", tmp_path / "rep"))
+    assert str(path) in line and ("NaN" in line or "want numbers" in line)
+    assert str(path) in error_line(invoke("replay", out, "--scenario", "spl"))

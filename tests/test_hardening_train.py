@@ -7,6 +7,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from typer.testing import CliRunner
@@ -140,6 +141,16 @@ def test_resume_from_checkpoint_old_when_the_current_one_is_corrupt(run):
     assert res.exit_code == 0, res.output
 
 
+def _edit_state(path: Path, **changes) -> None:
+    path.write_text(json.dumps({**json.loads(path.read_text()), **changes}))
+
+
+def _edit_replay(path: Path, **changes) -> None:
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    np.savez(path.with_suffix(""), **{**arrays, **changes})  # savez appends .npz
+
+
 @pytest.mark.parametrize(
     "name, damage",
     [
@@ -148,6 +159,11 @@ def test_resume_from_checkpoint_old_when_the_current_one_is_corrupt(run):
         ("replay.npz", lambda p: p.write_bytes(p.read_bytes()[:100])),
         ("state.json", lambda p: p.write_text('{"num_timesteps": -1}')),
         ("state.json", lambda p: p.unlink()),
+        ("state.json", lambda p: _edit_state(p, wall_s="long")),
+        ("state.json", lambda p: _edit_state(p, num_timesteps=True)),
+        ("state.json", lambda p: _edit_state(p, last_eval_step="many")),
+        ("replay.npz", lambda p: _edit_replay(p, pos=np.int64(10**9))),
+        ("replay.npz", lambda p: _edit_replay(p, pos=np.float64(3.5))),
     ],
 )
 def test_corrupt_checkpoint_is_one_line_naming_the_file(run, name, damage):
@@ -168,3 +184,16 @@ def test_train_function_refuses_bad_counts(tmp_path):
         assert not (tmp_path / "x").exists()
     with pytest.raises(CheckpointError, match="no checkpoint"):
         train(None, tmp_path, resume=True)
+
+
+def test_a_network_too_big_for_this_machine_is_refused_before_any_folder(tmp_path):
+    from tornadodrone.evaluation.runner import machine_memory_bytes
+    from tornadodrone.policy.train import train_memory_bytes
+
+    big = parse_profile({**TINY, "train": {**TINY["train"], "n_envs": 4096, "net_arch": [4096] * 16}})
+    assert train_memory_bytes(big) > machine_memory_bytes() / 2
+    with pytest.raises(BadInputError, match=r"net_arch \[4096, .*GiB"):
+        train(big, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+    small = parse_profile(TINY)
+    assert train_memory_bytes(small) < 50 * 2**20  # the tiny run: a few MiB

@@ -54,3 +54,24 @@ def test_summary_precision_counts_only_successes():
     assert s["precision_cm"] == {"mean": 4.0, "std": pytest.approx(np.sqrt(2)), "min": 3.0}
     assert s["crashes"] == {"floor": 1}
     assert s["velocity_correlation"]["median"] == pytest.approx(0.2)
+
+
+def test_rotation_matrices_become_scalar_last_quaternions_half_turns_included():
+    from scipy.spatial.transform import Rotation
+
+    from tornadodrone.env.world import rot_to_quat
+
+    half_turn_x = np.diag([1.0, -1.0, -1.0])  # trace -1: no w to divide by
+    assert rot_to_quat(half_turn_x) == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-12)
+    for q in Rotation.random(50, random_state=3).as_quat(canonical=True):
+        assert rot_to_quat(Rotation.from_quat(q).as_matrix()) == pytest.approx(q, abs=1e-9)
+    assert rot_to_quat(np.eye(3))[3] == pytest.approx(1.0)
+
+
+def test_pearson_of_a_constant_series_is_nan_without_a_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert math.isnan(metrics.pearson(np.ones(10), np.arange(10.0)))
+    assert metrics.pearson(np.arange(10.0), 3 * np.arange(10.0) + 1) == pytest.approx(1.0)

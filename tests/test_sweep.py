@@ -256,10 +256,21 @@ def test_an_unreachable_cluster_leaves_no_sweep_folder(tmp_path, monkeypatch):
         run_sweep(write_sweep(tmp_path, seeds=[1]), out, address="10.255.255.1:6379")
     assert not (tmp_path / "runs").exists()  # nor the folder made above it
     (tmp_path / "kept").mkdir()
-    (tmp_path / "kept" / "notes.txt").write_text("mine")
     with pytest.raises(BadInputError, match="cannot connect"):
         run_sweep(write_sweep(tmp_path, seeds=[1]), tmp_path / "kept", address="10.255.255.1:6379")
-    assert (tmp_path / "kept" / "notes.txt").read_text() == "mine"  # a folder that was there stays
+    assert (tmp_path / "kept").is_dir()  # an empty folder that was there stays
+
+
+def test_a_sweep_into_a_folder_holding_files_is_refused(tmp_path):
+    from tornadodrone.errors import BadInputError
+    from tornadodrone.sweep.run import run_sweep
+
+    out = tmp_path / "ev"
+    out.mkdir()
+    (out / "run.json").write_text("{}")  # an eval run folder, say
+    with pytest.raises(BadInputError, match="already holds files"):
+        run_sweep(write_sweep(tmp_path, seeds=[1]), out)
+    assert sorted(p.name for p in out.iterdir()) == ["run.json"]
 
 
 def test_resume_never_loads_tunes_pickles_and_plans_from_the_trial_folders(tmp_path):
@@ -299,3 +310,42 @@ def test_resume_never_loads_tunes_pickles_and_plans_from_the_trial_folders(tmp_p
     run_sweep(None, resume=out, log=lines.append)
     assert not marker.exists() and not (out / "ray").exists()
     assert "nothing to run" in lines[-1] and (out / "trials.csv").is_file()
+
+
+@pytest.mark.parametrize(
+    ("name", "content"),
+    [
+        ("trial.json", "{}"),
+        ("trial.json", '{"trial_id": "t1", "seed": "one", "params": {}}'),
+        ("train/evals.csv", b"\x00\xff\x00binary\x89PNG"),
+        ("train/evals.csv", "steps,wall_s,mean\nmany,1.0,0.5\n"),
+        ("train/train.json", '{"steps": "many", "wall_s": 1.0}'),
+    ],
+)  # fmt: skip
+def test_a_malformed_trial_is_one_line_naming_its_file(tmp_path, name, content):
+    from tornadodrone.sweep.results import SweepError, trials_table
+
+    trial = tmp_path / "trials" / "t1"
+    (trial / "train").mkdir(parents=True)
+    (trial / "trial.json").write_text('{"trial_id": "t1", "seed": 1, "params": {}}')
+    (trial / "train" / "evals.csv").write_text("steps,wall_s,mean,offset_cm\n100,2.0,0.5,3.0\n")
+    target = trial / name
+    target.write_bytes(content) if isinstance(content, bytes) else target.write_text(content)
+    with pytest.raises(SweepError) as err:
+        trials_table(tmp_path)
+    assert str(target) in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.slow
+def test_a_trial_asking_for_more_cpus_than_ray_has_is_one_line(tmp_path):
+    from tornadodrone.errors import BadInputError
+    from tornadodrone.sweep.cluster import shutdown
+    from tornadodrone.sweep.run import run_sweep
+
+    path = write_sweep(tmp_path, seeds=[1], resources={"cpus": 64})
+    try:
+        with pytest.raises(BadInputError, match=r"resources.cpus 64: a trial asks for more CPUs") as err:
+            run_sweep(path, tmp_path / "runs" / "sweep")
+    finally:
+        shutdown()
+    assert "\n" not in str(err.value) and not (tmp_path / "runs").exists()

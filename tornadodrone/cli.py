@@ -102,6 +102,10 @@ class _Commands(TyperGroup):
             raise typer.Exit(ExitCode.BAD_INPUT) from None
         except BrokenPipeError:
             raise
+        except MemoryError:  # one line, not a traceback; nothing was half-written before the allocation failed
+            _error(f"tornado {ctx.invoked_subcommand or ''}: not enough memory for what was asked; use fewer "
+                   "episodes or envs, or a smaller network")  # fmt: skip
+            raise typer.Exit(ExitCode.BAD_INPUT) from None
         except OSError as exc:
             where = f"{exc.filename}: " if exc.filename else "stdout: " if _stdout_failed() else ""
             _error(f"{where}{exc.strerror or exc}")

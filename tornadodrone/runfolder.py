@@ -226,6 +226,11 @@ def _trace_problem(traces: dict[str, np.ndarray], n: int) -> str | None:
     t_len = traces["t_s"].shape[0] if traces["t_s"].ndim == 1 else -1
     if t_len < 0:
         return f"t_s has shape {traces['t_s'].shape}, want (T,)"
+    for k in ("t_s", *VECTOR_TRACES):  # numbers; time and positions finite too: figures and replays draw them
+        if traces[k].dtype.kind not in "fiu":
+            return f"{k} holds {traces[k].dtype} values, want numbers"
+        if k in ("t_s", "drone_pos", "pad_pos") and not np.isfinite(traces[k]).all():
+            return f"{k} holds NaN or infinite values"
     for k in VECTOR_TRACES:
         if traces[k].shape != (t_len, n, 3):
             return f"{k} has shape {traces[k].shape}, want (T, n, 3) = ({t_len}, {n}, 3)"

@@ -11,6 +11,7 @@ from __future__ import annotations
 from enum import IntEnum
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from tornadodrone.env import contact, controllers, delay, estimation, onboard, physics, records, rng, wind
 from tornadodrone.env import crazyflie as cf
@@ -49,11 +50,11 @@ def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
 
 
 def rot_to_quat(R: np.ndarray) -> np.ndarray:
-    """Scalar-last unit quaternion [qx, qy, qz, qw] of a rotation matrix (3, 3) with trace > -1."""
-    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    if w < 1e-6:
-        return np.array([1.0, 0.0, 0.0, 0.0])  # a half turn; the pads never tilt that far
-    return np.array([(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w])
+    """Scalar-last unit quaternion [qx, qy, qz, qw], qw >= 0, of a rotation matrix (3, 3) (scipy's ``Rotation``).
+
+    Every rotation, half turns included.
+    """
+    return Rotation.from_matrix(np.asarray(R, float)).as_quat(canonical=True)
 
 
 # World attributes that :meth:`World.arrays` puts into the kernel's records.

@@ -6,30 +6,26 @@ import math
 
 import numpy as np
 import pandas as pd
+import scipy.stats
 
 WIND_THRESHOLD_N = 1e-4  # a step is "windy" when the wind force on the drone exceeds this
 SNAP_WINDOW_S = 0.5
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a success rate (scipy's ``binomtest``); NaN without episodes."""
     if n == 0:
         return (math.nan, math.nan)
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    ci = scipy.stats.binomtest(int(successes), int(n)).proportion_ci(confidence_level=level, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 def pearson(a: np.ndarray, b: np.ndarray) -> float:
-    """Pearson correlation of two equal-length series; NaN if either is constant or too short."""
+    """Pearson correlation of two equal-length series (scipy); NaN if either is constant or too short."""
     a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
-    if len(a) < 3:
+    if len(a) < 3 or np.ptp(a) < 1e-12 or np.ptp(b) < 1e-12:  # scipy warns and returns NaN; say it quietly
         return math.nan
-    a, b = a - a.mean(), b - b.mean()
-    den = math.sqrt(float(a @ a) * float(b @ b))
-    return float(a @ b) / den if den > 1e-12 else math.nan
+    return float(scipy.stats.pearsonr(a, b).statistic)
 
 
 def velocity_correlation(drone_vel: np.ndarray, pad_vel: np.ndarray) -> float:

@@ -6,6 +6,7 @@ The folder's format (profile.yaml, episodes.csv, traces.npz, summary.json) is ow
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -18,6 +19,7 @@ from tornadodrone import runfolder
 from tornadodrone.env import rng
 from tornadodrone.env.observation import Measurement, measure
 from tornadodrone.env.world import Crash, Status, World
+from tornadodrone.errors import BadInputError
 from tornadodrone.evaluation import metrics
 from tornadodrone.profiles import Profile
 
@@ -52,6 +54,30 @@ def episode_seeds(seed: int, n: int) -> np.ndarray:
     return (lo * 2**63).astype(np.uint64)
 
 
+TRACE_BYTES_PER_STEP = 4 * 3 * 6 + 1  # float32 (x, y, z) of the six vector traces, and the active flag
+
+
+def machine_memory_bytes() -> int | None:
+    """Physical memory of this machine, None where the OS does not say."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _check_trace_memory(name: str, episodes: int, steps: int) -> None:
+    """Refuse a run whose traces would not fit in half the machine's memory, before anything is allocated.
+
+    The trace arrays are allocated lazily, so an oversized run would not fail at once: it would
+    fill memory step by step until the kernel killed it, with no message and no run folder.
+    """
+    need, have = episodes * steps * TRACE_BYTES_PER_STEP, machine_memory_bytes()
+    if have is not None and need > have / 2:
+        raise BadInputError(f"{name}: {episodes} episodes of {steps} policy steps keep {need / 2**30:.1f} GiB of "
+                            f"traces, more than half of this machine's {have / 2**30:.1f} GiB; give fewer "
+                            "--episodes or a shorter env.episode_s")  # fmt: skip
+
+
 def run_scenario(
     profile: Profile,
     make_controller: Callable[[int, float], Controller],
@@ -71,6 +97,7 @@ def run_scenario(
     t0 = time.perf_counter()
     cfg = profile.env
     n = episodes or profile.evaluation.episodes
+    _check_trace_memory(profile.name, n, cfg.max_policy_steps)
     seed = profile.evaluation.seed if seed is None else seed
     world = make_world(cfg, n=n)
     seeds = episode_seeds(seed, n)

@@ -154,7 +154,8 @@ class CrazyflieLink:
         # cflib logs a failed open (no Crazyradio dongle) with its traceback, then reports it through
         # connection_failed, which becomes our one-line error below.
         logging.getLogger("cflib.crazyflie").setLevel(logging.CRITICAL)
-        self._cf = Crazyflie(rw_cache=str(cflib_cache_dir()))
+        cache = cflib_cache_dir()
+        self._cf = Crazyflie(rw_cache=None if cache is None else str(cache))
         ready, failed = threading.Event(), []
         self._cf.fully_connected.add_callback(lambda uri: ready.set())
         self._cf.connection_failed.add_callback(lambda uri, msg: (failed.append(msg), ready.set()))

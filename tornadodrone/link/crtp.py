@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+# Our own table, not imported from cflib: the emulator is the Crazyflie's side of the link, which
+# cflib does not implement, and keeping the numbers apart lets the tests hold cflib to them.
 CONSOLE, PARAM, COMMANDER, MEM, LOGGING, LOCALIZATION = 0x0, 0x2, 0x3, 0x4, 0x5, 0x6
 COMMANDER_GENERIC, SETPOINT_HL, SUPERVISOR, PLATFORM, LINKCTRL = 0x7, 0x8, 0x9, 0xD, 0xF
 MAX_PAYLOAD = 30  # bytes after the header (crtp.h CRTP_MAX_DATA_SIZE)

@@ -95,9 +95,20 @@ def _read_state(path: Path) -> dict[str, Any]:
     if not isinstance(state, dict):
         raise ValueError("not a JSON object")
     for key in ("num_timesteps", "n_updates"):
-        if not isinstance(state.get(key), int) or state[key] < 0:
+        if not _is_count(state.get(key)):
             raise ValueError(f"{key} is not a count")
+    for key in ("last_eval_step", "best_eval_step"):  # None: no evaluation yet
+        if state.get(key) is not None and not _is_count(state[key]):
+            raise ValueError(f"{key} is not a step count")
+    for key in ("wall_s", "best_eval_success", "best_eval_offset_cm", "last_eval_success"):
+        value = state.get(key, 0.0)
+        if isinstance(value, bool) or not isinstance(value, int | float) or value != value and key == "wall_s":
+            raise ValueError(f"{key} is not a number")
     return state
+
+
+def _is_count(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 10**12
 
 
 def read_checkpoint(folder: Path) -> Checkpoint:
@@ -144,6 +155,12 @@ def apply_checkpoint(model: TD3, ckpt: Checkpoint) -> dict:
         raise CheckpointError(f"{ckpt.folder}: does not fit this run's network ({first})") from None
     buf = model.replay_buffer
     size = len(ckpt.replay["rewards"])
+    pos, full = ckpt.replay["pos"], ckpt.replay["full"]
+    if pos.shape != () or full.shape != () or pos.dtype.kind not in "iu" or full.dtype.kind != "b":
+        raise CheckpointError(f"{ckpt.folder / 'replay.npz'}: pos and full are not a count and a flag")
+    if size > buf.buffer_size or not 0 <= int(pos) < max(buf.buffer_size, 1) or (not bool(full) and int(pos) != size):
+        raise CheckpointError(f"{ckpt.folder / 'replay.npz'}: pos {int(pos)} and {size} transitions do not fit "
+                              f"this run's replay buffer of {buf.buffer_size}")  # fmt: skip
     try:
         for f in _BUFFER_FIELDS:
             getattr(buf, f)[:size] = ckpt.replay[f]

@@ -45,7 +45,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from tornadodrone.env import physics
 from tornadodrone.env.vec_env import TornadoVecEnv
 from tornadodrone.errors import BadInputError
-from tornadodrone.evaluation.runner import run_scenario
+from tornadodrone.evaluation.runner import machine_memory_bytes, run_scenario
 from tornadodrone.outdir import lock_folder, prepare_output_folder
 from tornadodrone.policy.actor import MlpActor
 from tornadodrone.policy.agent import Agent, training_meta
@@ -340,6 +340,33 @@ def _rewind_run(out_dir: Path, state: dict) -> None:
         shutil.copyfile(kept, out_dir / "best.safetensors")
 
 
+def _mlp_params(sizes: list[int]) -> int:
+    """Weights and biases of a fully connected network with these layer sizes."""
+    return sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+
+
+def train_memory_bytes(profile: Profile, obs_dim: int = 15, act_dim: int = 3) -> int:
+    """About what training holds [bytes]: TD3's networks with their targets and Adam, and the replay buffer.
+
+    float32 throughout. The actor and its twin critics each have a target copy (x2) and Adam's two
+    moments (x2 more for the trained ones); the replay buffer keeps obs, next obs, action, reward
+    and done per transition.
+    """
+    tc = profile.train
+    params = _mlp_params([obs_dim, *tc.net_arch, act_dim]) + 2 * _mlp_params([obs_dim + act_dim, *tc.net_arch, 1])
+    replay = tc.buffer_size * (2 * obs_dim + act_dim + 2)
+    return 4 * (params * 5 + replay)  # weights, target, grads, two Adam moments
+
+
+def _check_train_memory(profile: Profile, out_dir: Path) -> None:
+    need, have = train_memory_bytes(profile), machine_memory_bytes()
+    if have is not None and need > have / 2:
+        tc = profile.train
+        raise BadInputError(f"{out_dir}: train.net_arch {list(tc.net_arch)} with train.buffer_size {tc.buffer_size} "
+                            f"needs about {need / 2**30:.1f} GiB, more than half of this machine's "
+                            f"{have / 2**30:.1f} GiB; use a smaller network or buffer")  # fmt: skip
+
+
 def _check_counts(steps: int | None, seed: int | None) -> None:
     if steps is not None and not 1 <= steps <= MAX_TRAIN_STEPS:
         raise BadInputError(f"steps must be in [1, {MAX_TRAIN_STEPS}], got {steps}")
@@ -376,6 +403,7 @@ def train(
             lock_folder(out_dir)  # before reading the checkpoint another resume may be rewriting
         ckpt = find_checkpoint(out_dir)
         profile = _resume_profile(out_dir, profile, seed)
+        _check_train_memory(profile, out_dir)
     else:
         if profile is None:
             raise BadInputError("train: a profile is needed for a new run")
@@ -383,6 +411,7 @@ def train(
             profile = parse_profile(profile.model_dump(mode="json") | ({} if seed is None else {"seed": seed}))
         except ProfileError as exc:
             raise BadInputError(f"--seed: {exc}") from None
+        _check_train_memory(profile, out_dir)  # before the folder is made
         prepare_output_folder(out_dir, advice=f"continue that run with --resume {out_dir}")
         dump_profile(profile, out_dir / "profile.yaml")
     total = profile.train.steps if steps is None else steps

@@ -97,7 +97,7 @@ def _write_images_to(images: list[np.ndarray], out: Path, fps: float) -> Path:
     suffix = out.suffix.lower()
     out.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".gif":
-        from PIL import Image
+        from PIL import Image  # Pillow, which matplotlib brings: no imageio needed for a GIF
 
         pics = [Image.fromarray(im).quantize(colors=128, method=Image.Quantize.FASTOCTREE) for im in images]
         pics[0].save(out, save_all=True, append_images=pics[1:], duration=round(1000 / fps), loop=0, optimize=True)

@@ -334,7 +334,11 @@ COMPARISON_NOTE = (
 
 
 def to_markdown(df: pd.DataFrame) -> str:
-    """A GitHub markdown table (no extra dependency); a sentence when there is nothing to tabulate."""
+    """A GitHub markdown table; a sentence when there is nothing to tabulate.
+
+    Our own, not ``DataFrame.to_markdown``: that one needs ``tabulate``, a dependency for what
+    these few lines do.
+    """
     if df.empty:
         return "No scenario of these runs belongs in this table.\n"
     cols = [str(c) for c in df.columns]

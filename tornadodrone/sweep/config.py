@@ -9,12 +9,21 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from tornadodrone.errors import BadInputError
-from tornadodrone.profiles import Profile, ProfileError, load_profile, parse_profile, read_yaml_file, resolve_profile
+from tornadodrone.profiles import (
+    MAX_TRAIN_STEPS,
+    SEED_MAX,
+    Profile,
+    ProfileError,
+    load_profile,
+    parse_profile,
+    read_yaml_file,
+    resolve_profile,
+)
 
 
 class SweepProfileError(BadInputError):
@@ -77,7 +86,9 @@ class ResourcesConfig(_Strict):
     """What one trial takes (Ray schedules as many trials at once as the CPUs allow)."""
 
     cpus: float = Field(1.0, gt=0, description="Ray CPUs reserved per trial")
-    torch_threads: int = Field(1, gt=0, description="torch threads in each trial (overrides train.torch_threads)")
+    torch_threads: int = Field(
+        1, gt=0, le=1024, description="torch threads in each trial (overrides train.torch_threads)"
+    )
     max_concurrent: int | None = Field(None, gt=0, description="at most this many trials at once (default: CPUs allow)")
 
 
@@ -93,8 +104,11 @@ class SweepProfile(_Strict):
 
     name: str = Field("sweep", description="used in the default output folder")
     base: str = Field(..., description="training profile, relative to this file's folder or the working directory")
-    steps: int | None = Field(None, gt=0, description="training steps per trial (default: the base profile's)")
-    seeds: list[int] = Field([1], min_length=1, description="training seeds; grid: every one, optuna: one only")
+    steps: int | None = Field(None, gt=0, le=MAX_TRAIN_STEPS,
+                              description="training steps per trial (default: the base profile's)")  # fmt: skip
+    seeds: list[Annotated[int, Field(ge=0, le=SEED_MAX)]] = Field(
+        [1], min_length=1, max_length=1000, description="training seeds; grid: every one, optuna: one only"
+    )
     search: SearchConfig = SearchConfig()
     resources: ResourcesConfig = ResourcesConfig()
     metric: Literal["score"] = Field(

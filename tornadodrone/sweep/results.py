@@ -52,7 +52,11 @@ def score(success: float, offset_cm: float) -> float:
 
 
 def aggregate(values: np.ndarray) -> Aggregate:
-    """Mean, std, 95 % CI of the mean and IQM of ``values`` (n,), NaNs dropped."""
+    """Mean, std, 95 % CI of the mean and IQM of ``values`` (n,), NaNs dropped.
+
+    scipy's Student-t interval and 25 % trimmed mean (the IQM) rather than rliable, whose
+    stratified bootstrap is meant for many tasks and runs; a sweep has a few seeds of one task.
+    """
     x = np.asarray(values, float)
     x = x[np.isfinite(x)]
     n = len(x)
@@ -66,20 +70,47 @@ def aggregate(values: np.ndarray) -> Aggregate:
     return Aggregate(n, mean, std, (mean - half, mean + half), float(scipy.stats.trim_mean(x, 0.25)))
 
 
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _train_record(path: Path) -> dict | None:
+    """A finished trial's ``train.json`` (steps and wall time), None before it finished."""
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SweepError(f"{path}: not valid JSON ({str(exc).splitlines()[0][:80]})") from None
+    if not isinstance(record, dict) or not _is_int(record.get("steps")) or \
+            isinstance(record.get("wall_s"), bool) or not isinstance(record.get("wall_s"), int | float):
+        raise SweepError(f"{path}: not a training record (needs an integer steps and a number wall_s)")
+    return record
+
+
 def _trial_row(folder: Path) -> dict | None:
     info_path = folder / "trial.json"
     if not info_path.is_file():
         return None
     try:
         info = json.loads(info_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SweepError(f"{info_path}: not valid JSON ({exc})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SweepError(f"{info_path}: not valid JSON ({str(exc).splitlines()[0][:80]})") from None
+    if not isinstance(info, dict) or not isinstance(info.get("trial_id"), str) or \
+            not _is_int(info.get("seed")) or not isinstance(info.get("params"), dict):
+        raise SweepError(f"{info_path}: not a trial record (needs trial_id, an integer seed and params)")
     row = {"trial": info["trial_id"], "seed": info["seed"], **{f"param:{k}": v for k, v in info["params"].items()}}
     run = folder / "train"
     evals = run / "evals.csv"
-    df = pd.read_csv(evals) if evals.is_file() and evals.stat().st_size else None
+    try:
+        df = pd.read_csv(evals) if evals.is_file() and evals.stat().st_size else None
+        if df is not None and not {"steps", "wall_s", "mean"} <= set(df.columns):
+            raise ValueError("no steps, wall_s and mean columns")
+        df = None if df is None else df.astype({"steps": int, "wall_s": float, "mean": float})
+    except (ValueError, TypeError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise SweepError(f"{evals}: not an evaluation log ({str(exc).splitlines()[0][:80]})") from None
     last = df.iloc[-1] if df is not None and len(df) else None
-    train = json.loads((run / "train.json").read_text()) if (run / "train.json").is_file() else None
+    train = _train_record(run / "train.json")
     steps = int(train["steps"]) if train else int(last["steps"]) if last is not None else 0
     wall = float(train["wall_s"]) if train else float(last["wall_s"]) if last is not None else math.nan
     success = float(last["mean"]) if last is not None else math.nan

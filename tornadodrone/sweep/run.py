@@ -207,8 +207,12 @@ def run_sweep(
         prof, base = load_sweep_profile(profile_path)
         require_sweep_extra(prof)
         sweep_dir = Path(out_dir or Path("runs") / f"sweep-{prof.name}-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
-        if (sweep_dir / RAY_DIR).exists():
+        if (sweep_dir / "sweep.yaml").exists() or (sweep_dir / RAY_DIR).exists():
             raise BadInputError(f"{sweep_dir}: already holds a sweep (use --resume {sweep_dir})")
+        if sweep_dir.is_dir() and any(sweep_dir.iterdir()):
+            raise BadInputError(f"{sweep_dir}: already holds files (a sweep needs an empty or new --out)")
+        if sweep_dir.exists() and not sweep_dir.is_dir():
+            raise BadInputError(f"{sweep_dir}: exists and is not a folder")
         made = next((p for p in (*reversed(sweep_dir.parents), sweep_dir) if not p.exists()), None)
         sweep_dir.mkdir(parents=True, exist_ok=True)  # a bad --out fails here, before Ray starts
     t0 = time.perf_counter()
@@ -225,6 +229,7 @@ def run_sweep(
         if made is not None:  # an unreachable cluster leaves no half-made folder
             _remove_empty(sweep_dir, made)
         raise
+    _check_cpus(prof, made, sweep_dir)
     if resume is None:
         dump_profile(base, sweep_dir / "base.yaml")
         resolved = prof.model_dump(mode="json") | {"base": "base.yaml"}
@@ -246,6 +251,18 @@ def run_sweep(
         log(f"{len(errors)} trial(s) failed; first: {str(errors[0]).splitlines()[0]}")
         print(errors[0], file=sys.stderr)
     return write_results(sweep_dir, time.perf_counter() - t0)
+
+
+def _check_cpus(prof: SweepProfile, made: Path | None, sweep_dir: Path) -> None:
+    """Refuse a trial that asks for more CPUs than the Ray cluster has: Tune would wait for them forever."""
+    import ray
+
+    have = float(ray.cluster_resources().get("CPU", 0.0))
+    if prof.resources.cpus > have:
+        if made is not None:
+            _remove_empty(sweep_dir, made)
+        raise BadInputError(f"resources.cpus {prof.resources.cpus:g}: a trial asks for more CPUs than the Ray "
+                            f"cluster has ({have:g}); Tune would wait for them forever")  # fmt: skip
 
 
 def require_sweep_extra(prof: SweepProfile) -> None:
