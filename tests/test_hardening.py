@@ -286,11 +286,43 @@ def test_oserror_anywhere_in_a_command_is_one_line_naming_the_path(tmp_path, mon
     import tornadodrone.cli as cli
 
     def broken(*_a, **_k):
-        raise OSError(28, "No space left on device", str(tmp_path / "deep" / "file"))
+        raise OSError(13, "Permission denied", str(tmp_path / "deep" / "file"))
 
     monkeypatch.setattr(cli, "read_yaml_file", broken)
     line = error_line(invoke("check", ROOT / "profiles" / "default.yaml"))
-    assert "No space left" in line and "deep/file" in line
+    assert "Permission denied" in line and "deep/file" in line
+
+
+def test_a_full_disk_is_one_line_naming_the_file_with_the_output_exit_code(tmp_path, monkeypatch):
+    import tornadodrone.cli as cli
+
+    def full(*_a, **_k):
+        raise OSError(28, "No space left on device", str(tmp_path / "deep" / "file"))
+
+    monkeypatch.setattr(cli, "read_yaml_file", full)
+    res = invoke("check", ROOT / "profiles" / "default.yaml")
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.exit_code == 74 and len(lines) == 1 and "deep/file: No space left" in lines[0]
+
+
+@pytest.mark.parametrize("how", ["dev-full", "closed-pipe"])
+def test_stdout_that_takes_no_output_is_one_line_exit_74(tmp_path, how):
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "tornadodrone.cli", "check", "scenarios/spl"]
+    if how == "dev-full":
+        with open("/dev/full", "w") as full:
+            res = subprocess.run(cmd, stdout=full, stderr=subprocess.PIPE, text=True, timeout=300, check=False)
+        err = res.stderr
+    else:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc.stdout.close()  # the reader leaves before the first line, as `| head -0` does
+        err = proc.stderr.read()
+        res = proc
+        proc.wait(timeout=300)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert res.returncode == 74 and len(lines) == 1 and lines[0].startswith("error: stdout: "), err[-2000:]
 
 
 # --- policy files -------------------------------------------------------------------------------
@@ -519,7 +551,7 @@ def test_a_file_size_limit_names_the_file_it_stopped(tmp_path):
                           "500", "--seed", "1", "--out", str(tmp_path / "ev")], capture_output=True, text=True,
                          preexec_fn=limit, timeout=600, check=False)  # fmt: skip
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert res.returncode == 2 and len(lines) == 1, res.stderr[-2000:]
+    assert res.returncode == 74 and len(lines) == 1, res.stderr[-2000:]
     assert str(tmp_path / "ev") in lines[0] and "File too large" in lines[0]
 
 

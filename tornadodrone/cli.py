@@ -9,6 +9,7 @@ caught once, in :class:`_Commands`, and printed as one line.
 
 from __future__ import annotations
 
+import errno
 import logging
 import os
 import sys
@@ -52,6 +53,10 @@ except ImportError:  # pragma: no cover - depends on the installed typer
 def _printable(text: str) -> str:
     """``text`` on one line: control characters (a newline, an ANSI escape in a path) shown escaped."""
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+# A write that failed for want of room or a working device: output failed, the input was fine.
+_OUTPUT_ERRNOS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EIO, errno.EPIPE}
 
 
 def _stdout_failed() -> bool:
@@ -100,16 +105,20 @@ class _Commands(TyperGroup):
             where = f"tornado {exc.ctx.info_name}: " if exc.ctx is not None else ""
             _error(f"{where}{' '.join(exc.format_message().split())} (see --help)")
             raise typer.Exit(ExitCode.BAD_INPUT) from None
-        except BrokenPipeError:
-            raise
+        except BrokenPipeError:  # the reader of stdout went away (`tornado ... | head -1`)
+            _stdout_failed()
+            _error("stdout: the reader closed the pipe (Broken pipe)")
+            raise typer.Exit(ExitCode.OUTPUT) from None
         except MemoryError:  # one line, not a traceback; nothing was half-written before the allocation failed
             _error(f"tornado {ctx.invoked_subcommand or ''}: not enough memory for what was asked; use fewer "
                    "episodes or envs, or a smaller network")  # fmt: skip
             raise typer.Exit(ExitCode.BAD_INPUT) from None
         except OSError as exc:
-            where = f"{exc.filename}: " if exc.filename else "stdout: " if _stdout_failed() else ""
+            stdout = not exc.filename and _stdout_failed()
+            where = f"{exc.filename}: " if exc.filename else "stdout: " if stdout else ""
             _error(f"{where}{exc.strerror or exc}")
-            raise typer.Exit(ExitCode.BAD_INPUT) from None
+            output = stdout or exc.errno in _OUTPUT_ERRNOS
+            raise typer.Exit(ExitCode.OUTPUT if output else ExitCode.BAD_INPUT) from None
 
 
 app = typer.Typer(
@@ -119,7 +128,17 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console()
+class _Console(Console):
+    """rich's console, except that a closed stdout is our one-line error (exit 74), not rich's silent exit 1."""
+
+    def on_broken_pipe(self) -> None:
+        self.quiet = True
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's last flush goes nowhere, quietly
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+console = _Console()
 EXIT_BAD_INPUT = 2
 _QUIET = {"on": False}  # set by --quiet: no progress bars or spinners
 

@@ -25,6 +25,7 @@ class ExitCode(IntEnum):
     GEOFENCE = 7  # left the geofence (or a start outside it)
     TILT = 8  # tilt beyond the safety limit
     EMERGENCY_STOP = 9  # emergency stop
+    OUTPUT = 74  # output failed: disk full, file-size limit, stdout full or closed (sysexits EX_IOERR)
     INTERRUPTED = 130  # Ctrl-C / SIGTERM: landed
 
 

@@ -99,6 +99,8 @@ def _trial_row(folder: Path) -> dict | None:
     if not isinstance(info, dict) or not isinstance(info.get("trial_id"), str) or \
             not _is_int(info.get("seed")) or not isinstance(info.get("params"), dict):
         raise SweepError(f"{info_path}: not a trial record (needs trial_id, an integer seed and params)")
+    if info["trial_id"] != folder.name:  # an id is a name: it never points at another folder
+        raise SweepError(f"{info_path}: trial_id {info['trial_id']!r} is not its folder's name {folder.name!r}")
     row = {"trial": info["trial_id"], "seed": info["seed"], **{f"param:{k}": v for k, v in info["params"].items()}}
     run = folder / "train"
     evals = run / "evals.csv"
