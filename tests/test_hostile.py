@@ -29,6 +29,9 @@ from tornadodrone.policy.actor import FORMAT, random_actor
 from tornadodrone.policy.agent import training_meta
 from tornadodrone.profiles import Profile
 
+# Each case runs a command in its own process (2-5 s): `make test-fast` leaves them to `make test`.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 SUBPROCESS = {"fly", "emulate", "sweep"}
 TRAINED_META = {k: v for k, v in training_meta(Profile()).items() if k not in ("obs_dim", "act_dim")}

@@ -19,7 +19,8 @@ from tornadodrone.policy.train import train
 from tornadodrone.profiles import Profile, load_profile, parse_profile, resolve_scenarios
 
 SCEN = ["spl", "lmpl-wd-8500"]
-pytestmark = pytest.mark.xdist_group("report-runs")  # one worker makes the run folders, once
+# One worker makes the run folders, once; they take seconds, so the inner loop leaves them out.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("report-runs")]
 
 
 @pytest.fixture(scope="module")

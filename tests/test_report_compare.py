@@ -14,7 +14,8 @@ from tornadodrone.report import figures
 from tornadodrone.report.runs import EvalRun, ScenarioRun, load_run
 from tornadodrone.report.tables import COMPARISON_COLUMNS, compare_episodes, comparison_table, winner
 
-pytestmark = pytest.mark.xdist_group("report-compare-runs")  # one worker makes the run folders, once
+# One worker makes the run folders, once; they take seconds, so the inner loop leaves them out.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("report-compare-runs")]
 
 
 @pytest.fixture(scope="module")
