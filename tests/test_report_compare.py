@@ -214,3 +214,17 @@ def test_run_figures_name_the_run(runs, tmp_path, monkeypatch):
         legends = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
         assert "drone (baseline: ekf-pid)" in legends
         figures.plt.close(fig)
+
+
+def test_a_law_alone_run_is_a_reference_and_wins_as_law():
+    agent = run("eval", "agent", "agent", episodes(SEEDS, BASE - 1.0))
+    law = EvalRun(Path("law"), "eval", "agent", {"SPL": ScenarioRun("SPL", Path("law"), episodes(SEEDS, BASE), {})},
+                  name="law", meta={"zero_residual": True})  # fmt: skip
+    worse = EvalRun(Path("law2"), "eval", "agent",
+                    {"SPL": ScenarioRun("SPL", Path("law2"), episodes(SEEDS, BASE - 2.0), {})},
+                    name="law2", meta={"zero_residual": True})  # fmt: skip
+    assert law.is_law and not agent.is_law and law.label == "law: agent law alone"
+    table = comparison_table([agent, law, worse])
+    assert list(zip(table["agent_run"], table["baseline_run"], table["winner"], strict=True)) == [
+        ("agent", "law: agent law alone", "agent"), ("agent", "law2: agent law alone", "law")]
+    assert comparison_table([law, worse]).empty  # two laws: no agent to compare

@@ -39,7 +39,8 @@ class Table(NamedTuple):
 
 
 TABLES = [
-    Table("comparison", "Agent vs baseline: paired difference per scenario", tables.comparison_table,
+    Table("comparison", "Agent vs baseline (and vs its law alone): paired difference per scenario",
+          tables.comparison_table,
           show=tables.comparison_display, applies=tables.has_comparison, note=tables.COMPARISON_NOTE),
     Table("table1_success", "Table I: landing success rate", tables.success_table),
     Table("table2_precision", "Table II: landing precision", tables.precision_table),

@@ -38,12 +38,18 @@ class EvalRun:
         self.name = self.name or self.folder.name
 
     @property
+    def is_law(self) -> bool:
+        """An eval run of an agent's guidance law alone (``tornado eval --zero-residual``)."""
+        return self.kind == "eval" and self.meta.get("zero_residual") is True
+
+    @property
     def label(self) -> str:
         """How tables and figures name the run: its name, plus ``: controller`` when the name is not the controller.
 
-        Unique among the runs of a report because the names are.
+        A law-alone run says so (``law: agent law alone``). Unique among the runs of a report because the names are.
         """
-        return self.name if self.name == self.controller else f"{self.name}: {self.controller}"
+        controller = f"{self.controller} law alone" if self.is_law else self.controller
+        return self.name if self.name == controller else f"{self.name}: {controller}"
 
 
 def unique_names(folders: list[Path]) -> list[str]:

@@ -268,26 +268,36 @@ def compare_episodes(agent: pd.DataFrame, baseline: pd.DataFrame) -> dict:
     return row
 
 
+def _agents_and_references(runs: list[EvalRun]) -> tuple[list[EvalRun], list[EvalRun]]:
+    """The agent runs, and what they are compared with: baseline runs and law-alone runs."""
+    agents = [r for r in runs if r.kind == "eval" and not r.is_law]
+    return agents, [r for r in runs if r.kind == "baseline" or r.is_law]
+
+
 def has_comparison(runs: list[EvalRun]) -> bool:
-    """True when the runs hold at least one eval run and one baseline run."""
-    kinds = {r.kind for r in runs}
-    return {"eval", "baseline"} <= kinds
+    """True when the runs hold an agent run and a reference to compare it with (a baseline, or its law alone)."""
+    agents, references = _agents_and_references(runs)
+    return bool(agents and references)
 
 
 def comparison_table(runs: list[EvalRun]) -> pd.DataFrame:
-    """Agent against baseline: one row per scenario both runs have and per (eval run, baseline run) pair.
+    """Agent against each reference: one row per scenario both runs have and per (agent run, reference run) pair.
 
-    Numbers, not text (see :func:`compare_episodes` for each column and its unit; the columns are
-    :data:`COMPARISON_COLUMNS`); :func:`comparison_display` turns it into the markdown table.
+    A reference is a baseline run or a law-alone run (``eval --zero-residual``); the ``baseline_*``
+    columns hold the reference, and a law-alone reference that wins is named ``law``, not
+    ``baseline``. Numbers, not text (see :func:`compare_episodes` for each column and its unit;
+    the columns are :data:`COMPARISON_COLUMNS`); :func:`comparison_display` makes the markdown.
     """
-    agents = [r for r in runs if r.kind == "eval"]
-    baselines = [r for r in runs if r.kind == "baseline"]
+    agents, references = _agents_and_references(runs)
     rows = []
     for name in _scenarios(runs):
         for a in agents:
-            for b in baselines:
+            for b in references:
                 if name in a.scenarios and name in b.scenarios:
                     row = compare_episodes(a.scenarios[name].episodes, b.scenarios[name].episodes)
+                    if b.is_law:  # "what the network adds": the law is the other side
+                        row = {**row, "winner": row["winner"].replace("baseline", "law"),
+                               "success_winner": row["success_winner"].replace("baseline", "law")}  # fmt: skip
                     rows.append({"scenario": name, "agent_run": a.label, "baseline_run": b.label, **row})
     return pd.DataFrame(rows, columns=COMPARISON_COLUMNS)
 
@@ -304,19 +314,22 @@ def _counts(a: int, b: int) -> str:
 
 
 def comparison_display(df: pd.DataFrame) -> pd.DataFrame:
-    """The comparison table as text for markdown: each difference with its 95 % interval in brackets."""
+    """The comparison table as text for markdown: each difference with its 95 % interval in brackets.
+
+    The other side is the ``reference``: a baseline run, or the agent's law alone.
+    """
     rows = []
     for _, r in df.iterrows():
         rows.append({
-            "scenario": r["scenario"], "agent": r["agent_run"], "baseline": r["baseline_run"], "pairing": r["pairing"],
+            "scenario": r["scenario"], "agent": r["agent_run"], "reference": r["baseline_run"], "pairing": r["pairing"],
             "episodes": _counts(r["agent_episodes"], r["baseline_episodes"]),
             "agent success %": _fmt(r["agent_success_pct"], 1),
-            "baseline success %": _fmt(r["baseline_success_pct"], 1),
+            "reference success %": _fmt(r["baseline_success_pct"], 1),
             "success diff pp [95% CI]": _interval(r["success_diff_pp"], r["success_diff_ci_low"],
                                                   r["success_diff_ci_high"], 1),
             "success winner": r["success_winner"],
             "landed": _counts(r["agent_landed"], r["baseline_landed"]),
-            "agent offset cm": _fmt(r["agent_offset_cm"]), "baseline offset cm": _fmt(r["baseline_offset_cm"]),
+            "agent offset cm": _fmt(r["agent_offset_cm"]), "reference offset cm": _fmt(r["baseline_offset_cm"]),
             "offset diff cm [95% CI]": _interval(r["offset_diff_cm"], r["offset_diff_ci_low"],
                                                  r["offset_diff_ci_high"], 2),
             "winner": r["winner"],
@@ -325,7 +338,8 @@ def comparison_display(df: pd.DataFrame) -> pd.DataFrame:
 
 
 COMPARISON_NOTE = (
-    f"Differences are agent - baseline: success in percentage points, touchdown offset in cm over the episodes "
+    f"Differences are agent - reference (a baseline, or the agent's law alone from `eval --zero-residual`: what "
+    f"the network adds): success in percentage points, touchdown offset in cm over the episodes "
     f"both landed. Episodes are paired by episode seed (the same seed flies the same episode); the interval is a "
     f"95 % percentile bootstrap over the pairs ({BOOTSTRAP_RESAMPLES} resamples; where `pairing` says unpaired, "
     f"over each run's episodes on their own). `winner` (offset, lower wins) "
