@@ -148,8 +148,10 @@ def offsets_figure(runs: list[EvalRun], path: Path) -> Path:
             ax.legend(fontsize=6, loc="lower right")
     for ax in axes.flat[len(names):]:
         ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("touchdown offset [cm]")
+    for k, ax in enumerate(axes.flat[: len(names)]):
+        if k + cols >= len(names):  # the lowest panel of its column carries the axis label
+            ax.xaxis.set_tick_params(labelbottom=True)
+            ax.set_xlabel("touchdown offset [cm]")
     for ax in axes[:, 0]:
         ax.set_ylabel("share of landings")
     fig.suptitle("Touchdown offsets of every run (empirical CDF over the landings)")
