@@ -467,10 +467,6 @@ def evaluate(
     )  # fmt: skip
 
 
-CALIBRATION_ENTRIES = ("run.json", "comparison.csv", "comparison.md", "flights.csv", "overlay.png", "realism.yaml",
-                       "fit_history.csv", "estimator.csv")  # what `tornado calibrate` writes
-
-
 @app.command()
 def calibrate(
     flights: Annotated[
@@ -497,7 +493,7 @@ def calibrate(
     import yaml
 
     from tornadodrone.calibration import fit as calib
-    from tornadodrone.calibration.outputs import write_outputs
+    from tornadodrone.calibration.outputs import OUTPUT_ENTRIES, write_outputs
     from tornadodrone.profiles import RealismConfig, expand_realism
 
     _check_range("--repeats", repeats, 1, 64)
@@ -513,7 +509,7 @@ def calibrate(
     except (ValueError, yaml.YAMLError) as exc:
         _fail(f"--realism {realism}: {str(exc).splitlines()[-1] if str(exc) else exc}")
     out = out or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
-    prepare_output_folder(out, force, owned=CALIBRATION_ENTRIES)
+    prepare_output_folder(out, force, owned=OUTPUT_ENTRIES)
     with _status("reading the flights ..."):
         loaded = calib.load_flights(flights)
     console.print(f"{len(loaded)} flights: {', '.join(f.name for f in loaded)}")

@@ -110,9 +110,9 @@ def prepare_output_folder(
     try:
         if path.exists() and not path.is_dir():
             raise BadInputError(f"{path}: exists and is not a folder")
-        if path.is_dir():
-            lock_folder(path)
-        if path.is_dir() and any(e.name not in (LOCK, MANIFEST) for e in path.iterdir()):
+        path.mkdir(parents=True, exist_ok=True)  # a new folder is empty: nothing below refuses it
+        lock_folder(path)
+        if any(e.name not in (LOCK, MANIFEST) for e in path.iterdir()):
             if not force:
                 raise BadInputError(f"{path}: already holds files ({advice}, or choose another --out)")
             if owned is not None:
@@ -128,8 +128,6 @@ def prepare_output_folder(
                         shutil.rmtree(entry)
                     elif entry.exists() or entry.is_symlink():
                         entry.unlink()
-        path.mkdir(parents=True, exist_ok=True)
-        lock_folder(path)
         if owned is not None:
             (path / MANIFEST).write_text(json.dumps({"entries": owned}, indent=1) + "\n", encoding="utf-8")
     except OSError as exc:

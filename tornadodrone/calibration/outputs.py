@@ -93,6 +93,11 @@ def overlay_figure(path: Path, c: Comparison, logs: dict[str, pd.DataFrame], max
     plt.close(fig)
 
 
+# Every name write_outputs may write into the calibration folder (the folder's manifest lists them).
+OUTPUT_ENTRIES = ("run.json", "comparison.csv", "comparison.md", "flights.csv", "overlay.png", "realism.yaml",
+                  "fit_history.csv", "estimator.csv")  # fmt: skip
+
+
 def write_outputs(out: Path, c: Comparison, logs: dict[str, pd.DataFrame], run: dict,
                   result: FitResult | None = None, estimator: pd.DataFrame | None = None) -> list[Path]:  # fmt: skip
     """Write the calibration folder ``out``; returns the files written."""

@@ -12,6 +12,7 @@ and renamed, so a run killed mid-write leaves the previous checkpoint intact: ei
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -102,8 +103,8 @@ def _read_state(path: Path) -> dict[str, Any]:
             raise ValueError(f"{key} is not a step count")
     for key in ("wall_s", "best_eval_success", "best_eval_offset_cm", "last_eval_success"):
         value = state.get(key, 0.0)
-        if isinstance(value, bool) or not isinstance(value, int | float) or value != value and key == "wall_s":
-            raise ValueError(f"{key} is not a number")
+        if isinstance(value, bool) or not isinstance(value, int | float) or (key == "wall_s" and math.isnan(value)):
+            raise ValueError(f"{key} is not a number")  # the evaluation figures may be NaN before any evaluation
     return state
 
 

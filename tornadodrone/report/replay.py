@@ -89,27 +89,23 @@ def _check_suffix(out: Path) -> None:
 
 def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
     """(H, W, 3) uint8 images as a GIF (Pillow) or an MP4 (ffmpeg) playing at ``fps``."""
-    with writing(out):
-        return _write_images_to(images, out, fps)
-
-
-def _write_images_to(images: list[np.ndarray], out: Path, fps: float) -> Path:
-    suffix = out.suffix.lower()
     out.parent.mkdir(parents=True, exist_ok=True)
-    if suffix == ".gif":
-        from PIL import Image  # Pillow, which matplotlib brings: no imageio needed for a GIF
+    with writing(out):
+        if out.suffix.lower() == ".gif":
+            from PIL import Image  # Pillow, which matplotlib brings: no imageio needed for a GIF
 
-        pics = [Image.fromarray(im).quantize(colors=128, method=Image.Quantize.FASTOCTREE) for im in images]
-        pics[0].save(out, save_all=True, append_images=pics[1:], duration=round(1000 / fps), loop=0, optimize=True)
-    else:
-        import imageio_ffmpeg
+            pics = [Image.fromarray(im).quantize(colors=128, method=Image.Quantize.FASTOCTREE) for im in images]
+            pics[0].save(out, save_all=True, append_images=pics[1:], duration=round(1000 / fps), loop=0,
+                         optimize=True)  # fmt: skip
+        else:
+            import imageio_ffmpeg
 
-        size_px = (images[0].shape[1], images[0].shape[0])
-        writer = imageio_ffmpeg.write_frames(str(out), size_px, fps=fps, macro_block_size=16, quality=6)
-        writer.send(None)
-        for im in images:
-            writer.send(np.ascontiguousarray(im))
-        writer.close()
+            size_px = (images[0].shape[1], images[0].shape[0])
+            writer = imageio_ffmpeg.write_frames(str(out), size_px, fps=fps, macro_block_size=16, quality=6)
+            writer.send(None)
+            for im in images:
+                writer.send(np.ascontiguousarray(im))
+            writer.close()
     log.info("wrote %s: %d frames", out, len(images))
     return out
 

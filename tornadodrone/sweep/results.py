@@ -74,33 +74,47 @@ def _is_int(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+def _json_file(path: Path) -> object:
+    """The JSON in ``path``; :class:`SweepError` naming it when it cannot be read or parsed."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SweepError(f"{path}: not valid JSON ({str(exc).splitlines()[0][:80]})") from None
+
+
 def _train_record(path: Path) -> dict | None:
     """A finished trial's ``train.json`` (steps and wall time), None before it finished."""
     if not path.is_file():
         return None
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise SweepError(f"{path}: not valid JSON ({str(exc).splitlines()[0][:80]})") from None
+    record = _json_file(path)
     if not isinstance(record, dict) or not _is_int(record.get("steps")) or \
             isinstance(record.get("wall_s"), bool) or not isinstance(record.get("wall_s"), int | float):
         raise SweepError(f"{path}: not a training record (needs an integer steps and a number wall_s)")
     return record
 
 
-def _trial_row(folder: Path) -> dict | None:
+def read_trial_record(folder: Path) -> dict | None:
+    """A trial folder's ``trial.json`` (id, seed, params), None before the trial wrote it.
+
+    Raises:
+        SweepError: the file is not valid JSON or not a trial record, or its id is not the folder's name.
+    """
     info_path = folder / "trial.json"
     if not info_path.is_file():
         return None
-    try:
-        info = json.loads(info_path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise SweepError(f"{info_path}: not valid JSON ({str(exc).splitlines()[0][:80]})") from None
+    info = _json_file(info_path)
     if not isinstance(info, dict) or not isinstance(info.get("trial_id"), str) or \
             not _is_int(info.get("seed")) or not isinstance(info.get("params"), dict):
         raise SweepError(f"{info_path}: not a trial record (needs trial_id, an integer seed and params)")
     if info["trial_id"] != folder.name:  # an id is a name: it never points at another folder
         raise SweepError(f"{info_path}: trial_id {info['trial_id']!r} is not its folder's name {folder.name!r}")
+    return info
+
+
+def _trial_row(folder: Path) -> dict | None:
+    info = read_trial_record(folder)
+    if info is None:
+        return None
     row = {"trial": info["trial_id"], "seed": info["seed"], **{f"param:{k}": v for k, v in info["params"].items()}}
     run = folder / "train"
     evals = run / "evals.csv"

@@ -31,7 +31,7 @@ from tornadodrone.errors import BadInputError
 from tornadodrone.profiles import dump_profile, parse_profile
 from tornadodrone.sweep.cluster import require_extra
 from tornadodrone.sweep.config import SweepProfile, load_sweep_profile, trial_profile
-from tornadodrone.sweep.results import score, write_results
+from tornadodrone.sweep.results import SweepError, read_trial_record, score, write_results
 
 RAY_DIR = "ray"  # Tune's experiment folder inside the sweep folder (never read back)
 PLANNED = "planned"  # a resumed sweep's param space: grid_search over explicit trial configs
@@ -295,12 +295,11 @@ def _recorded_trials(sweep_dir: Path) -> list[dict]:
     found = []
     for folder in sorted((sweep_dir / "trials").glob("*")) if (sweep_dir / "trials").is_dir() else ():
         try:
-            info = json.loads((folder / "trial.json").read_text())
-        except (OSError, ValueError, RecursionError):
-            continue  # a trial killed before it wrote trial.json: its grid point runs again
-        if not isinstance(info, dict) or not isinstance(info.get("params"), dict) or \
-                not isinstance(info.get("seed"), int) or info.get("trial_id") != folder.name:
-            continue
+            info = read_trial_record(folder)
+        except SweepError:
+            info = None
+        if info is None:
+            continue  # a trial killed before it wrote a whole trial.json: its grid point runs again
         found.append({**info, "finished": (folder / TRAIN_DIR / "train.json").is_file()})
     return found
 
