@@ -65,6 +65,7 @@ bench: setup vrpn
 	$(BIN)/python benchmarks/bench_inference.py
 	$(BIN)/python benchmarks/bench_fly.py
 	$(BIN)/python benchmarks/bench_mocap.py
+	$(BIN)/python benchmarks/bench_emulator.py
 	$(BIN)/python benchmarks/bench_train.py
 
 # The main job on the bundled defaults: bundled agent and baseline over all eight scenarios, then the report.

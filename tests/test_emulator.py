@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from tornadodrone.link import crtp
 from tornadodrone.link import firmware_commander as fc
 from tornadodrone.link import firmware_toc as toc
-from tornadodrone.link.emulator import CUT_AFTER_S, LEVEL_AFTER_S, CrazyflieEmulator
+from tornadodrone.link.emulator import CUT_AFTER_S, EMULATOR_HZ, LEVEL_AFTER_S, NEWCOMER_WAIT_S, CrazyflieEmulator
 from tornadodrone.profiles import load_profile, resolve_scenarios
 
 START = (-0.8, 0.0)
@@ -199,8 +199,8 @@ def test_huge_finite_setpoints_keep_the_state_finite_and_the_threads_alive(emu):
     assert emu.wait_for(lambda e: e.now() > t0 + 1.0, 3)
     assert all(t.is_alive() for t in emu._threads)
     assert np.isfinite(emu.world.pos).all() and np.isfinite(emu.target).all() and math.isfinite(emu.target_yaw_rad)
-    lim = np.array(emu.env.arena_m) + 1.0
-    assert (np.abs(emu.target[:2]) <= lim[:2]).all()
+    assert (np.abs(emu.target[:2]) <= emu.arena_m[:2]).all()
+    assert any(line.startswith("CMDR: target (") and "clipped to the arena" in line for line in emu.console)
     c.close()
 
 
@@ -225,19 +225,19 @@ def test_watchdog_holds_after_half_a_second_and_cuts_after_two(emu):
 
 
 @pytest.mark.slow
-def test_high_level_flight_is_cut_when_its_client_vanishes(emu):
+def test_high_level_flight_flies_on_when_its_client_vanishes(emu):
     c = Client(emu)
     c.arm()
     c.send(crtp.SETPOINT_HL, 0, struct.pack("<BBff?f", crtp.HL_TAKEOFF_2, 0, 0.8, 0.0, False, 1.0))
-    assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.6, 10)
-    t_last = emu.last_rx_s
-    c.close()  # the client exits mid-flight without a word
+    assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 10)
+    c.close()  # the client exits mid-take-off without a word
     assert emu.wait_for(lambda e: e.link_lost, 1)
-    assert emu.wait_for(lambda e: not e.motors, 4)
-    t_hold = next(t for t, what in emu.events if what == "CMDR: client vanished, holding")
-    t_cut = next(t for t, what in emu.events if what.startswith("CMDR: motors off (client vanished"))
-    assert LEVEL_AFTER_S <= t_hold - t_last  # at once here: the client was already silent > 0.5 s when it vanished
-    assert CUT_AFTER_S <= t_cut - t_last < CUT_AFTER_S + 0.02
+    t_lost = emu.now()
+    # the take-off finishes and the drone hovers well past the watchdog's 2 s, as the firmware's planner keeps it
+    assert emu.wait_for(lambda e: e.now() - t_lost > CUT_AFTER_S + 1.0, 5)
+    assert emu.motors and abs(emu.world.pos[0, 2] - 0.8) < 0.1
+    assert "HL: client vanished, the high-level commander keeps flying" in emu.console
+    assert not any(line.startswith("CMDR: motors off") for line in emu.console)
 
 
 @pytest.mark.slow
@@ -262,7 +262,8 @@ def test_one_active_link_a_second_client_gets_no_answer(emu):
     b.send(crtp.LINKCTRL, crtp.LINK_ECHO, b"b")
     with pytest.raises(TimeoutError):
         b.expect(crtp.LINKCTRL, crtp.LINK_ECHO)
-    assert emu.counters.foreign >= 1
+    # b's datagram waited for the link while a, alive and logging, kept it; then it counts as foreign
+    assert emu.wait_for(lambda e: e.counters.foreign >= 1, NEWCOMER_WAIT_S + 1)
     n0 = emu.counters.sent
     assert emu.wait_for(lambda e: e.counters.sent > n0 + 50, 3)
     got = [crtp.parse(a.sock.recv(64)) for _ in range(50)]  # the logging client still gets its stream
@@ -420,3 +421,67 @@ def test_the_default_emulator_world_has_a_clear_floor_and_pad_true_is_the_scenar
     assert not shipped.pad and tile.size_m == tile.top_height_m == 0.02 and tile.motions == ["static"]
     cube = emulator_env(load_emulate_config(resolve_profile("emulator", "flight"), {"pad": True})).pad
     assert cube.size_m == 0.5 and cube.motions == ["linear"]  # LMPL's own pad
+
+
+# ---------------------------------------------------------------------- param semantics (firmware param_logic.c)
+def _by_name(c, group, name, type_id, value_bytes):
+    head = bytes([crtp.MISC_SETBYNAME]) + group.encode() + b"\0" + name.encode() + b"\0"
+    c.send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([type_id]) + value_bytes)
+    return c.expect(crtp.PARAM, crtp.PARAM_CH_MISC, head)[len(head):]
+
+
+def test_set_by_name_answers_each_error_as_the_firmware(emu):
+    c = Client(emu)
+    assert _by_name(c, "pid_rate", "roll_kp", toc.P_FLOAT, struct.pack("<f", 200.0)) == bytes([0])
+    assert emu.params[toc.param_index("pid_rate", "roll_kp")] == 200.0
+    assert _by_name(c, "pid_rate", "nope", toc.P_FLOAT, struct.pack("<f", 1.0)) == bytes([2])  # ENOENT
+    assert _by_name(c, "pid_rate", "roll_kp", toc.P_UINT8, b"\x05") == bytes([22])  # EINVAL: wrong type
+    assert _by_name(c, "deck", "bcFlow2", toc.P_UINT8, b"\x01") == bytes([13])  # EACCES: read-only
+    assert emu.params[toc.param_index("pid_rate", "roll_kp")] == 200.0
+    assert emu.params[toc.param_index("deck", "bcFlow2")] == 0
+    c.close()
+
+
+def test_unknown_param_index_gets_enoent_and_a_read_only_write_no_reply(emu):
+    c = Client(emu)
+    c.send(crtp.PARAM, crtp.PARAM_CH_READ, struct.pack("<H", 4000))
+    assert c.expect(crtp.PARAM, crtp.PARAM_CH_READ, struct.pack("<H", 4000)) == struct.pack("<HB", 4000, 2)
+    ro = toc.param_index("cpu", "flash")
+    c.send(crtp.PARAM, crtp.PARAM_CH_WRITE, struct.pack("<HH", ro, 7))
+    c.send(crtp.LINKCTRL, crtp.LINK_ECHO, b"after")  # the echo comes back first: the write had no reply
+    pk = crtp.parse(c.sock.recv(64))
+    while pk.null or pk.port == crtp.CONSOLE:
+        pk = crtp.parse(c.sock.recv(64))
+    assert (pk.port, pk.data) == (crtp.LINKCTRL, b"after") and emu.params[ro] == 1024
+    c.close()
+
+
+@pytest.mark.slow
+def test_gain_params_feed_the_controller(emu):
+    c = Client(emu)
+    for group in ("pid_attitude", "pid_rate"):
+        for name in ("roll_kp", "roll_ki", "roll_kd"):
+            assert _by_name(c, group, name, toc.P_FLOAT, struct.pack("<f", 0.0)) == bytes([0])
+    assert emu.world.params.ctrl.cf.rate_kp_rp == 0.0 and emu.world.params.ctrl.cf.att_kp_rp == 0.0
+    c.arm()
+    t0 = emu.now()
+    while emu.now() - t0 < 4.0:
+        c.position(START[0], START[1], 0.5)
+        emu.wait_for(lambda e, n=emu.ticks: e.ticks > n + 2, 1)
+    # nothing turns the attitude: the drone holds its height but not its place (the defaults hold it to cm)
+    assert abs(emu.world.pos[0, 2] - 0.5) < 0.1
+    assert np.linalg.norm(emu.world.pos[0, :2] - START) > 0.2
+    c.close()
+
+
+def test_a_stalled_world_catches_up_with_the_wall_clock(emu):
+    assert emu.wait_for(lambda e: e.ticks > 10, 5)
+    with emu.lock:  # stall the simulation thread for well under MAX_CATCH_UP_S
+        t0, n0 = emu.now(), emu.ticks
+        threading.Event().wait(0.15)
+
+    def caught_up(e):
+        owed = (e.now() - t0 - e.counters.late_s) * EMULATOR_HZ
+        return e.ticks - n0 >= owed - 2
+
+    assert emu.wait_for(caught_up, 2)

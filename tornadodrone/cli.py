@@ -704,6 +704,11 @@ def emulate(
         str | None, typer.Option(help="Onboard controller: crazyflie-pid (the firmware's, default) or dsl.")
     ] = None,
     vrpn: Annotated[bool, typer.Option(help="Publish drone and pad over VRPN (build/vrpn/vrpn_feeder).")] = False,
+    state: Annotated[
+        Path | None,
+        typer.Option(help="JSON file keeping the EEPROM (radio configuration) and stored params across restarts, "
+                     "as a power-cycled Crazyflie keeps them; created on the first change."),
+    ] = None,
 ) -> None:
     """Serve an emulated Crazyflie that unmodified cflib programs fly (URI udp://HOST:PORT) until Ctrl-C.
 
@@ -720,7 +725,7 @@ def emulate(
         cfg = load_emulate_config(resolve_profile(profile, "flight"), overrides)
         if vrpn:
             cfg = cfg.model_copy(update={"vrpn": cfg.vrpn.model_copy(update={"enabled": True})})
-        code = serve(cfg)
+        code = serve(cfg, state_path=state)
     except ProfileError as exc:
         _fail(str(exc))
     except (ValueError, FileNotFoundError) as exc:

@@ -52,6 +52,7 @@ Name = Annotated[
 Duration = Annotated[float, Field(ge=0, le=MAX_DURATION_S)]
 Distance = Annotated[float, Field(ge=0, le=MAX_DISTANCE_M)]
 Coordinate = Annotated[float, Field(ge=-MAX_DISTANCE_M, le=MAX_DISTANCE_M)]
+PositiveDistance = Annotated[float, Field(gt=0, le=MAX_DISTANCE_M)]
 Speed = Annotated[float, Field(ge=0, le=MAX_SPEED_MPS)]
 RewardConst = Annotated[float, Field(ge=-MAX_REWARD, le=MAX_REWARD)]
 
@@ -736,6 +737,9 @@ class EmulateConfig(_Strict):
         False, description="fly the scenario's pad; false: a 2 cm tile at rest stands in for it, so the floor is clear"
     )
     auto_arm: bool = Field(True, description="armed from power-on, as a Crazyflie 2.x (else arm through cflib)")
+    arena_m: tuple[PositiveDistance, PositiveDistance, PositiveDistance] = Field(
+        (10.0, 10.0, 5.0), description="setpoints beyond +-x, +-y [m] or above z [m] are clipped, with a console line"
+    )
     status_period_s: float = Field(1.0, gt=0, le=MAX_DURATION_S, description="how often the status line is printed")
     vrpn: EmulateVrpnConfig = EmulateVrpnConfig()
 

@@ -14,5 +14,6 @@ emulate:
   pad: false                   # the scenario's pad is a 2 cm tile at rest (true: its 0.5 m cube, moving)
   decks: [bcFlow2]             # reported present: examples that need a flow deck fly
   auto_arm: true               # armed at power-on like a Crazyflie 2.x; false: arm through cflib
+  arena_m: [10.0, 10.0, 5.0]   # setpoints beyond +-x, +-y or above z [m] are clipped, with a console line
   status_period_s: 1.0
   vrpn: {enabled: false, port: 3883, drone_body: cf, pad_body: pad, rate_hz: 100.0, noise_m: 0.001}

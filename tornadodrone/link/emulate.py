@@ -57,8 +57,11 @@ def emulator_env(cfg: EmulateConfig) -> EnvConfig:
     return env.model_copy(update={"pad": tile})
 
 
-def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | None = None) -> int:
+def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | None = None,
+          state_path: Path | None = None) -> int:  # fmt: skip
     """Run the emulator until ``stop`` is set or SIGINT/SIGTERM; print the ready line and status lines.
+
+    ``state_path`` keeps the EEPROM and stored params across restarts (see ``CrazyflieEmulator``).
 
     On a terminal the status line rewrites itself; otherwise each status is a plain line.
     Returns the exit code (0).
@@ -87,7 +90,8 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
         write(("\r\x1b[K" if tty else "") + line + "\n")
 
     emu = CrazyflieEmulator(env, cfg.host, cfg.port, cfg.drone_start_m, cfg.seed,
-                            decks=cfg.decks, on_event=say, auto_arm=cfg.auto_arm)  # fmt: skip
+                            decks=cfg.decks, on_event=say, auto_arm=cfg.auto_arm, state_path=state_path,
+                            arena_m=cfg.arena_m)  # fmt: skip
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())

@@ -8,9 +8,11 @@ answers cflib as the firmware does:
 - **Log**: the TOC of :mod:`~tornadodrone.link.firmware_toc` (firmware names and storage
   types); blocks of any cflib type, FP16 included, each value converted to the requested type.
 - **Params**: read, write, set-by-name, extended type (persistent flag), persistent store /
-  get-state / clear (kept in memory for the emulator's lifetime), default value.
-- **Memory**: one trajectory memory (type 0x12, 4096 bytes, as the firmware's
-  crtp_commander_high_level.c) that cflib's ``TrajectoryMemory`` writes and reads.
+  get-state / clear, default value, with the firmware's error replies; gain params feed the
+  onboard ``crazyflie-pid`` cascade.
+- **Memory**: those of :mod:`~tornadodrone.link.firmware_mem` (EEPROM, the decks' 1-wire
+  memories, LED ring, trajectories, deck memory); the EEPROM and stored params persist in a
+  state file when given one.
 - **Commander**: the setpoints of :mod:`~tornadodrone.link.firmware_commander`; high level
   take-off, land, go_to (relative and absolute), stop, define and start poly4d trajectories
   (uncompressed and compressed).
@@ -28,24 +30,30 @@ Firmware behaviour:
 |---|---|
 | motors spin only when armed | armed at power-on (``auto_arm``, a Crazyflie 2.x) or by the supervisor |
 | low-level setpoints silent 0.5 s / 2 s (commander.c watchdog) | hold position / motors off |
-| high-level flight whose client vanished (port unreachable) | hold 0.5 s after its last packet, off at 2 s |
+| high-level flight whose client vanished (port unreachable) | the plan flies on and the drone hovers at its end |
 | non-finite numbers in a setpoint or command | rejected, counted in ``rejected``, not applied |
-| one active link | the first client owns it; others' datagrams are dropped (``foreign``) |
+| one active link | the first client owns it; others' datagrams wait ``NEWCOMER_WAIT_S``, then count as ``foreign`` |
+| targets beyond ``arena_m`` | clipped, with a console line |
+| a late tick | caught up back to back; beyond ``MAX_CATCH_UP_S`` the world skips ahead, said on the console |
 | garbage (empty, over 31 bytes, short or unparsable payloads) | dropped, counted in ``garbage``; never fatal |
 | a motors-off drone at rest on the floor | stays put (the moving pad does not shove it) |
 
-A second client sees no answer at all, so cflib's connect fails after its timeout, as with a
-radio link in use. The link frees when the kernel reports its client's port unreachable (the
-client exited; our null packets every 0.1 s find out), or, for a newcomer, when it has been
-silent 1 s with the motors off and no log block running. A client on another host that dies
-without an ICMP reply keeps the link until then.
+A second client gets no answer while the link is held, so cflib's connect fails after its
+timeout, as with a radio link in use. The link frees when the kernel reports its client's port
+unreachable (the client exited: our null packets every 0.1 s, and a probe as soon as a newcomer
+speaks, find out), or, for a newcomer, when it has been silent 1 s with the motors off and no log
+block running. A client on another host that dies without an ICMP reply keeps the link until
+then. Replies leave in order at ``LINK_PACKETS_PER_S`` (see :meth:`CrazyflieEmulator._tx_loop`).
 
 Faults to inject (:class:`Faults`): go silent, close the port, low battery, drop packets.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import queue
 import socket
 import struct
 import sys
@@ -55,6 +63,7 @@ import zlib
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -62,19 +71,30 @@ from tornadodrone.env import crazyflie as cf
 from tornadodrone.env.world import World, quat_to_rpy, rot_to_quat
 from tornadodrone.link import crtp
 from tornadodrone.link import firmware_commander as fc
+from tornadodrone.link import firmware_mem as fm
 from tornadodrone.link import firmware_toc as toc
 from tornadodrone.profiles import EnvConfig
 
 LEVEL_AFTER_S = 0.5  # firmware commander.c COMMANDER_WDT_TIMEOUT_STABILIZE
 CUT_AFTER_S = 2.0  # firmware commander.c COMMANDER_WDT_TIMEOUT_SHUTDOWN
 EMULATOR_HZ = 120  # physics advances in 1/120 s chunks; log blocks go out at up to this rate
-TRAJECTORY_MEMORY_BYTES = 4096  # firmware crtp_commander_high_level.c trajectory memory
+MAX_CATCH_UP_S = 0.25  # ticks this late are caught up back to back; later, the world skips ahead
 MAX_TRAJECTORIES = 10  # firmware NUM_TRAJECTORY_DEFINITIONS
 LINK_FREE_AFTER_S = 1.0  # a silent link with the motors off may be taken over after this
 PING_PERIOD_S = 0.1  # null packets to the client, so that a vanished client is noticed
 VELOCITY_LEAD_S = 0.3  # a velocity command leads the position target by at most this much travel
 FLOOR_REST_Z_M = cf.COLLISION_HEIGHT_M / 2
+# errno values the firmware replies with
+ENOENT, EIO, E2BIG, ENOEXEC, ENOMEM, EACCES, EEXIST, EINVAL = 2, 5, 7, 8, 12, 13, 17, 22
 IP_RECVERR = 11  # linux/in.h; Python's socket module does not export it
+SO_RCVBUFFORCE = 33  # linux/socket.h: a receive buffer beyond rmem_max, where the process may (root)
+RX_BUFFER_BYTES = 4 << 20  # holds a burst of several thousand datagrams while a tick holds the lock
+NEWCOMER_WAIT_S = 2.0  # a newcomer's datagrams wait this long for the link to free, then count as foreign
+LINK_PACKETS_PER_S = 2000  # downlink pace: about a Crazyradio 2M link, and a rate cflib's receive thread keeps up with
+LINK_BURST = 32  # packets that may leave back to back before the pace applies
+TX_QUEUE = 2048  # packets waiting to go out; beyond it a packet is dropped (counted in tx_dropped), as a full
+# firmware CRTP queue drops it
+NEWCOMER_QUEUE = 4096  # at most this many waiting datagrams; beyond it they count as foreign at once
 # Kept for callers of the first emulator.
 LOG_VARS = [(v.group, v.name) for v in toc.LOG_TOC]
 PARAMS = [(p.group, p.name, p.type_id, p.default) for p in toc.PARAM_TOC]
@@ -101,7 +121,9 @@ class Counters:
     foreign: int = 0  # datagrams from a client other than the active one
     links: int = 0  # clients that have held the link
     sent: int = 0  # datagrams sent
+    tx_dropped: int = 0  # datagrams not sent because the downlink queue was full
     resets: int = 0  # world state went non-finite and the drone was put back on the floor
+    late_s: float = 0.0  # wall-clock time the world skipped because it fell too far behind
 
 
 @dataclass
@@ -129,6 +151,16 @@ def _pack_value(type_id: int, value: float, formats: dict[int, str]) -> bytes:
     return struct.pack(fmt, min(hi, max(lo, v)))
 
 
+def _grow_receive_buffer(sock: socket.socket) -> None:
+    """A receive buffer that holds cflib's 1000-echo link test; the kernel caps it at rmem_max unless forced."""
+    for opt in (SO_RCVBUFFORCE, socket.SO_RCVBUF):
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, opt, RX_BUFFER_BYTES)
+            return
+        except OSError:
+            continue
+
+
 class CrazyflieEmulator:
     """Emulated Crazyflie on ``udp://host:port`` flying a one-drone World in real time.
 
@@ -145,6 +177,10 @@ class CrazyflieEmulator:
         auto_arm: armed from power-on, as a Crazyflie 2.x whose firmware is built without
             ``CONFIG_MOTORS_REQUIRE_ARMING`` (src/modules/src/supervisor.c, Kconfig); an arming
             request, a disarm or an emergency stop still count.
+        arena_m: setpoints beyond +-x, +-y [m] or above z [m] are clipped there, with a console line.
+        state_path: a JSON file holding what the firmware keeps in its EEPROM (the EEPROM image
+            and the persistent params stored): read at start if it exists, rewritten on every
+            change, so a restarted emulator comes back as a power-cycled Crazyflie does.
     """
 
     def __init__(
@@ -159,6 +195,8 @@ class CrazyflieEmulator:
         on_event: Callable[[str], None] | None = None,
         trace: bool = False,
         auto_arm: bool = True,
+        state_path: str | Path | None = None,
+        arena_m: tuple[float, float, float] = (10.0, 10.0, 5.0),
     ) -> None:
         unknown = [d for d in decks if d not in toc.DECKS]
         if unknown:
@@ -166,6 +204,8 @@ class CrazyflieEmulator:
         self.controller = env.controller  # the env's onboard controller (profiles.with_controller picks it)
         self.env = env.model_copy(update={"policy_hz": EMULATOR_HZ})
         self.addr = (host, port)
+        self.arena_m = np.array(arena_m, dtype=float)
+        self._clip_said_s = -math.inf
         self.faults = faults or Faults()
         self.on_event = on_event
         self.drone_start_m = drone_start_m
@@ -189,11 +229,14 @@ class CrazyflieEmulator:
         self.hl_traj: tuple[fc.Trajectory | fc.CompressedTrajectory, float, float, np.ndarray, float, bool] | None
         self.hl_traj = None
         self.trajectories: dict[int, fc.Trajectory | fc.CompressedTrajectory] = {}
-        self.traj_memory = bytearray(TRAJECTORY_MEMORY_BYTES)
+        self.state_path = Path(state_path) if state_path is not None else None
+        eeprom, stored = self._load_state()
+        self.memories = fm.build_memories(decks, eeprom)
+        self.traj_memory = next(m for m in self.memories if m.type_id == fm.MEM_TYPE_TRAJ).data
         self.last_setpoint_s = 0.0
         self.last_rx_s = 0.0
         self.link_lost = False
-        self._vanished_hold = False  # the hold after a vanished client has begun
+        self._vanished_noted = False  # the console has said the client vanished
         self.last_extpose_s: float | None = None
         self.extpose: tuple[float, ...] | None = None
         self.battery_start_v = self.battery_v = 3.6 if self.faults.low_battery else 4.1
@@ -201,25 +244,33 @@ class CrazyflieEmulator:
         self.params = {i: p.default for i, p in enumerate(toc.PARAM_TOC)}
         for d in decks:
             self.params[toc.param_index("deck", d)] = 1
-        self.stored: dict[int, float] = {}  # persistent param values stored
+        self.stored: dict[int, float] = stored  # persistent param values stored
         self.blocks: dict[int, _LogBlock] = {}
         self.peer: tuple[str, int] | None = None
         self.setpoints_received = 0
+        self.ticks = 0  # emulator ticks run (1 / EMULATOR_HZ of world time each)
         self.console: list[str] = []  # every console line printed
         self.events: list[tuple[float, str]] = []  # (emulator time [s], console line)
         self.trace: deque[tuple[float, np.ndarray, bool]] | None = deque(maxlen=EMULATOR_HZ * 900) if trace else None
+        for idx, value in stored.items():  # the firmware applies stored values at power-on
+            self._set_param(idx, value)
         self._place_on_floor()
         self._rng = np.random.default_rng(seed)
         self._stop = threading.Event()
         self._t0 = time.monotonic()
         self._last_ping_s = 0.0
+        self._waiting: deque[tuple[float, bytes, tuple[str, int]]] = deque()  # (arrival [s], datagram, peer)
+        self._probed_s = -1.0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        _grow_receive_buffer(self.sock)
         self.sock.bind(self.addr)
         self.addr = self.sock.getsockname()[:2]  # port 0: the one the OS picked
         if sys.platform.startswith("linux"):  # a vanished client's ICMP port-unreachable reaches us
             self.sock.setsockopt(socket.IPPROTO_IP, IP_RECVERR, 1)
         self.sock.settimeout(0.02)
+        self._tx: queue.Queue[tuple[bytes, tuple[str, int]]] = queue.Queue(maxsize=TX_QUEUE)
         self._threads = [threading.Thread(target=self._rx_loop, daemon=True, name="emu-rx"),
+                         threading.Thread(target=self._tx_loop, daemon=True, name="emu-tx"),
                          threading.Thread(target=self._sim_loop, daemon=True, name="emu-sim")]  # fmt: skip
 
     # ------------------------------------------------------------------ lifecycle
@@ -274,17 +325,71 @@ class CrazyflieEmulator:
                     f"packets {c.packets} | garbage {c.garbage} | rejected {c.rejected} | "
                     f"foreign {c.foreign}")  # fmt: skip
 
+    # ------------------------------------------------------------------ persistent state
+    def _load_state(self) -> tuple[bytearray | None, dict[int, float]]:
+        """The EEPROM image and stored params of ``state_path``; (None, {}) without one; ValueError if unreadable."""
+        path = self.state_path
+        if path is None or not path.exists():
+            return None, {}
+        try:
+            raw = json.loads(path.read_text())
+            eeprom = bytearray.fromhex(raw["eeprom"])
+            stored = {toc.param_index(*name.split(".", 1)): float(v) for name, v in raw["stored_params"].items()}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"{path}: not an emulator state file ({type(exc).__name__}: {exc})") from None
+        if len(eeprom) != fm.EEPROM_BYTES:
+            raise ValueError(f"{path}: eeprom holds {len(eeprom)} bytes, not {fm.EEPROM_BYTES}")
+        return eeprom, stored
+
+    def _save_state(self) -> None:
+        if self.state_path is None:
+            return
+        eeprom = next(m for m in self.memories if m.type_id == fm.MEM_TYPE_EEPROM).data
+        names = {f"{toc.PARAM_TOC[i].group}.{toc.PARAM_TOC[i].name}": v for i, v in self.stored.items()}
+        tmp = self.state_path.with_name(self.state_path.name + ".tmp")
+        try:
+            tmp.write_text(json.dumps({"eeprom": eeprom.hex(), "stored_params": names}, indent=1))
+            os.replace(tmp, self.state_path)
+        except OSError as exc:  # the write still holds until the emulator stops; a restart will not see it
+            self._print(f"SYS: cannot save the state to {self.state_path} ({exc.strerror or exc})")
+
     # ------------------------------------------------------------------ wire
     def _send(self, port: int, channel: int, data: bytes) -> None:
+        """Queue one packet to the active client; the downlink thread sends it at the link's pace."""
         if self.peer is None or self._fault(self.faults.silent_after_s) or self._fault(self.faults.close_after_s):
             return
         try:
-            self.sock.sendto(bytes([crtp.header(port, channel)]) + data, self.peer)
-            self.counters.sent += 1
-        except ConnectionRefusedError:  # an earlier datagram found a closed port
-            self._client_unreachable()
-        except OSError:
-            pass
+            self._tx.put_nowait((bytes([crtp.header(port, channel)]) + data, self.peer))
+        except queue.Full:
+            self.counters.tx_dropped += 1
+
+    def _tx_loop(self) -> None:
+        """Send queued packets in order, at most ``LINK_PACKETS_PER_S`` after a burst of ``LINK_BURST``.
+
+        UDP has no flow control: sent as fast as the CPU allows, a burst of replies overruns the
+        client's socket buffer while its receive thread waits for the GIL, and cflib then waits
+        forever for the packets the kernel dropped. A radio link paces them.
+        """
+        gap_s = 1.0 / LINK_PACKETS_PER_S
+        next_s = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                datagram, peer = self._tx.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            now = time.monotonic()
+            if next_s > now:
+                time.sleep(next_s - now)
+            next_s = max(next_s, now - LINK_BURST * gap_s) + gap_s
+            if self._fault(self.faults.close_after_s):
+                continue
+            try:
+                self.sock.sendto(datagram, peer)
+                self.counters.sent += 1
+            except ConnectionRefusedError:  # an earlier datagram found a closed port
+                self._client_unreachable()
+            except OSError:
+                pass
 
     def _print(self, text: str) -> None:
         """Console text to the client (port 0, 30-byte chunks) and to ``on_event``."""
@@ -333,6 +438,7 @@ class CrazyflieEmulator:
             if self.peer is not None and tuple(self.peer) in gone:
                 self.link_lost = True
                 self._release_link("client vanished")
+                self._serve_waiting()
                 self.changed.notify_all()
 
     def _release_link(self, why: str) -> None:
@@ -346,24 +452,63 @@ class CrazyflieEmulator:
             return
         if self.faults.drop_prob and self._rng.random() < self.faults.drop_prob:
             return
-        pk = crtp.parse(data)
         with self.changed:
-            if pk is None:
+            if crtp.parse(data) is None:
                 self.counters.garbage += 1
                 return
             if self.peer != peer and not self._claim(peer):
-                self.counters.foreign += 1
+                self._wait_for_link(data, peer)
                 return
-            self.counters.packets += 1
-            self.last_rx_s = self.now()
+            self._accept(data)
+
+    def _accept(self, data: bytes) -> None:
+        """Handle one datagram of the active client."""
+        pk = crtp.parse(data)
+        assert pk is not None  # _datagram drops what does not parse
+        self.counters.packets += 1
+        self.last_rx_s = self.now()
+        try:
+            self._handle(pk)
+        except (struct.error, IndexError, ValueError, KeyError, OverflowError) as exc:
+            if isinstance(exc, fc.NonFinite):
+                self.counters.rejected += 1
+            else:
+                self.counters.garbage += 1
+        self.changed.notify_all()
+
+    def _wait_for_link(self, data: bytes, peer: tuple[str, int]) -> None:
+        """A newcomer's datagram waits while the link is held, and the holder is asked whether it is still there.
+
+        A client that has just closed its port is found out by the probe (the kernel answers it
+        with port-unreachable), so a program that reconnects at once loses nothing; a live holder
+        keeps the link and the newcomer's datagrams count as ``foreign`` after ``NEWCOMER_WAIT_S``.
+        """
+        if len(self._waiting) >= NEWCOMER_QUEUE:
+            self.counters.foreign += 1
+            return
+        self._waiting.append((self.now(), data, peer))
+        if self.peer is not None and self.now() - self._probed_s > PING_PERIOD_S / 10:
+            self._probed_s = self.now()
             try:
-                self._handle(pk)
-            except (struct.error, IndexError, ValueError, KeyError, OverflowError) as exc:
-                if isinstance(exc, fc.NonFinite):
-                    self.counters.rejected += 1
-                else:
-                    self.counters.garbage += 1
-            self.changed.notify_all()
+                self.sock.sendto(bytes([crtp.NULL_HEADER]), self.peer)
+            except OSError:  # an earlier datagram already found the port closed
+                self._client_unreachable()
+
+    def _serve_waiting(self) -> None:
+        """Give the link to the first waiting newcomer once it is free, and replay its datagrams in order."""
+        now = self.now()
+        while self._waiting and now - self._waiting[0][0] > NEWCOMER_WAIT_S:
+            self._waiting.popleft()
+            self.counters.foreign += 1
+        if not self._waiting:
+            return
+        newcomer = self._waiting[0][2]
+        if not self._claim(newcomer):
+            return
+        mine = [d for _, d, p in self._waiting if p == newcomer]
+        self._waiting = deque(w for w in self._waiting if w[2] != newcomer)
+        for data in mine:
+            self._accept(data)
 
     def _claim(self, peer: tuple[str, int]) -> bool:
         """``peer`` becomes the active client if the link is free (or silent with the motors off)."""
@@ -373,7 +518,7 @@ class CrazyflieEmulator:
             if self.motors or logging or silent < LINK_FREE_AFTER_S:
                 return False
         self.peer = peer
-        self.link_lost = self._vanished_hold = False
+        self.link_lost = self._vanished_noted = False
         self.blocks.clear()
         self.counters.links += 1
         self.last_rx_s = self.now()
@@ -470,6 +615,7 @@ class CrazyflieEmulator:
             "kalman": [flying, *pos, *vel, 0.0, 0.0, 0.0, var, var, var, var, var, var, 1e-4, 1e-4, 1e-4,
                        qw, qx, qy, qz],  # fmt: skip
             "motor": [*pwm, *pwm],
+            "pwm": list(pwm),
             "supervisor": [sup],
             "sys": [int(self.armed), flying, 0],
             "locSrv": list(self.extpose) if self.extpose else [0.0] * 7,
@@ -496,31 +642,30 @@ class CrazyflieEmulator:
 
     def _log_command(self, cmd: int, block: int, body: bytes) -> int:
         """Carry out one log settings command; the firmware's errno (0: ok)."""
-        enoent, eexist, e2big, enomem, enoexec = 2, 17, 7, 12, 8
         if cmd in (crtp.LOG_CREATE_BLOCK_V2, crtp.LOG_APPEND_BLOCK_V2):
             if cmd == crtp.LOG_CREATE_BLOCK_V2:
                 if block in self.blocks:
-                    return eexist
+                    return EEXIST
                 if len(self.blocks) >= crtp.LOG_MAX_BLOCKS:
-                    return enomem
+                    return ENOMEM
                 self.blocks[block] = _LogBlock()
             elif block not in self.blocks:
-                return enoent
+                return ENOENT
             new = []
             for k in range(0, len(body) - 2, 3):
                 type_byte, idx = body[k], body[k + 1] | body[k + 2] << 8
                 fetch = type_byte & 0x0F
                 if idx >= len(toc.LOG_TOC) or fetch not in toc.LOG_FORMATS:
-                    return enoent  # memory variables (id 0xFFFF) are not emulated
+                    return ENOENT  # memory variables (id 0xFFFF) are not emulated
                 new.append((idx, fetch))
             trial = _LogBlock(self.blocks[block].vars + new)
             if trial.size() > crtp.LOG_MAX_LEN:
-                return e2big
+                return E2BIG
             self.blocks[block].vars = trial.vars
             return 0
         if cmd in (crtp.LOG_START, crtp.LOG_STOP, crtp.LOG_DELETE_BLOCK):
             if block not in self.blocks:
-                return enoent
+                return ENOENT
             if cmd == crtp.LOG_START:
                 self.blocks[block].period_s = max(body[0], 1) * 0.01
                 self.blocks[block].next_s = self.now()
@@ -529,7 +674,7 @@ class CrazyflieEmulator:
             else:
                 del self.blocks[block]
             return 0
-        return enoexec
+        return ENOEXEC
 
     def _param(self, group: str, name: str) -> float:
         return self.params[toc.param_index(group, name)]
@@ -545,6 +690,11 @@ class CrazyflieEmulator:
         return _pack_value(toc.PARAM_TOC[idx].type_id, value, toc.PARAM_FORMATS)
 
     def _handle_param(self, ch: int, data: bytes) -> None:
+        """Param TOC, read, write and misc commands, with the replies of the firmware's param_logic.c.
+
+        An unknown index gets ``[id, ENOENT]``; a write to a read-only param gets no reply (cflib
+        refuses those itself, so only a raw client sees it).
+        """
         if ch == crtp.PARAM_CH_TOC:
             reply = self._toc_reply(data[0], self._param_entries(), data)
             if reply:
@@ -555,6 +705,7 @@ class CrazyflieEmulator:
             return
         idx = struct.unpack("<H", data[:2])[0]
         if idx not in self.params:
+            self._send(crtp.PARAM, ch, data[:2] + bytes([ENOENT]))
             return
         if ch == crtp.PARAM_CH_READ:
             self._send(crtp.PARAM, ch, data[:2] + b"\0" + self._pack_param(idx, self.params[idx]))
@@ -575,20 +726,44 @@ class CrazyflieEmulator:
             self.params[idx] = 0  # the estimator resets at once, as the firmware clears the flag
         elif (p.group, p.name) == ("system", "arm"):
             self._arm(bool(value))
+        elif (p.group, p.name) in toc.GAIN_FIELDS:
+            self._set_gain(toc.GAIN_FIELDS[p.group, p.name], float(value))
+
+    def _set_gain(self, field: str, value: float) -> None:
+        """A controller gain param feeds the onboard ``crazyflie-pid`` cascade the world flies, from the next tick."""
+        w = self.world
+        ctrl = w.params.ctrl
+        w.params = w.params._replace(ctrl=ctrl._replace(cf=ctrl.cf._replace(**{field: value})))
+
+    def _set_by_name(self, data: bytes) -> None:
+        """``[cmd, group\\0, name\\0, type, value]``; the reply ends after the names with an errno (param_logic.c)."""
+        group, name, rest = data[1:].split(b"\0", 2)
+        head = data[: 1 + len(group) + 1 + len(name) + 1]
+        try:
+            idx = toc.param_index(group.decode(), name.decode())
+        except (KeyError, UnicodeDecodeError):
+            self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([ENOENT]))
+            return
+        p = toc.PARAM_TOC[idx]
+        if not rest or rest[0] != p.type_id:
+            error = EINVAL
+        elif p.readonly:
+            error = EACCES
+        else:
+            fmt = toc.PARAM_FORMATS[p.type_id]
+            self._set_param(idx, struct.unpack(fmt, rest[1 : 1 + struct.calcsize(fmt)])[0])
+            error = 0
+        self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([error]))
 
     def _handle_param_misc(self, data: bytes) -> None:
         cmd = data[0]
         if cmd == crtp.MISC_SETBYNAME:
-            group, name, rest = data[1:].split(b"\0", 2)
-            idx = toc.param_index(group.decode(), name.decode())
-            fmt = toc.PARAM_FORMATS[rest[0]]
-            self._set_param(idx, struct.unpack(fmt, rest[1 : 1 + struct.calcsize(fmt)])[0])
-            self._send(crtp.PARAM, crtp.PARAM_CH_MISC, data[:1] + bytes([0]))
+            self._set_by_name(data)
             return
         idx = struct.unpack("<H", data[1:3])[0]
         head = data[:3]
         if idx >= len(toc.PARAM_TOC):
-            self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([2]))  # ENOENT
+            self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([ENOENT]))
             return
         p = toc.PARAM_TOC[idx]
         if cmd in (crtp.MISC_GET_EXTENDED_TYPE, crtp.MISC_GET_EXTENDED_TYPE_V2):
@@ -599,12 +774,14 @@ class CrazyflieEmulator:
             status = b"\0" if cmd == crtp.MISC_GET_DEFAULT_VALUE_V2 else b""
             self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + status + self._pack_param(idx, p.default))
         elif not p.persistent:
-            self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([2]))  # ENOENT: not persistent
+            self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([ENOENT]))  # not persistent
         elif cmd == crtp.MISC_PERSISTENT_STORE:
             self.stored[idx] = self.params[idx]
+            self._save_state()
             self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + b"\0")
         elif cmd == crtp.MISC_PERSISTENT_CLEAR:
             self.stored.pop(idx, None)
+            self._save_state()
             self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + b"\0")
         elif cmd == crtp.MISC_PERSISTENT_GET_STATE:
             body = self._pack_param(idx, p.default)
@@ -613,25 +790,27 @@ class CrazyflieEmulator:
             self._send(crtp.PARAM, crtp.PARAM_CH_MISC, head + bytes([int(idx in self.stored)]) + body)
 
     def _handle_mem(self, ch: int, data: bytes) -> None:
+        """Memory info, read and write (:mod:`~tornadodrone.link.firmware_mem`); a bad id or range gets EIO."""
         if ch == crtp.MEM_CH_INFO:
             if data[0] == crtp.MEM_INFO_NBR:
-                self._send(crtp.MEM, ch, bytes([crtp.MEM_INFO_NBR, 1]))
-            elif data[0] == crtp.MEM_INFO_DETAILS and data[1] == 0:
-                body = struct.pack("<BBBI", crtp.MEM_INFO_DETAILS, 0, crtp.MEM_TYPE_TRAJ, TRAJECTORY_MEMORY_BYTES)
-                self._send(crtp.MEM, ch, body + bytes(8))
+                self._send(crtp.MEM, ch, bytes([crtp.MEM_INFO_NBR, len(self.memories)]))
+            elif data[0] == crtp.MEM_INFO_DETAILS and data[1] < len(self.memories):
+                m = self.memories[data[1]]
+                body = struct.pack("<BBBI", crtp.MEM_INFO_DETAILS, data[1], m.type_id, m.reported_size)
+                self._send(crtp.MEM, ch, body + m.serial)
             return
         mem_id, addr = struct.unpack("<BI", data[:5])
+        mem = self.memories[mem_id] if mem_id < len(self.memories) else None
         if ch == crtp.MEM_CH_READ:
             n = data[5]
-            ok = mem_id == 0 and addr + n <= TRAJECTORY_MEMORY_BYTES and n <= 24
-            chunk = bytes(self.traj_memory[addr : addr + n]) if ok else b""
-            self._send(crtp.MEM, ch, struct.pack("<BIB", mem_id, addr, 0 if ok else 5) + chunk)
+            chunk = mem.read(addr, n) if mem is not None and n <= 24 else None
+            status = 0 if chunk is not None else EIO
+            self._send(crtp.MEM, ch, struct.pack("<BIB", mem_id, addr, status) + (chunk or b""))
         elif ch == crtp.MEM_CH_WRITE:
-            chunk = data[5:]
-            ok = mem_id == 0 and addr + len(chunk) <= TRAJECTORY_MEMORY_BYTES
-            if ok:
-                self.traj_memory[addr : addr + len(chunk)] = chunk
-            self._send(crtp.MEM, ch, struct.pack("<BIB", mem_id, addr, 0 if ok else 5))  # EIO: cflib's write fails
+            ok = mem is not None and mem.write(addr, data[5:])
+            if ok and mem.type_id == fm.MEM_TYPE_EEPROM:
+                self._save_state()
+            self._send(crtp.MEM, ch, struct.pack("<BIB", mem_id, addr, 0 if ok else EIO))  # EIO: cflib's write fails
 
     def _handle_localization(self, ch: int, data: bytes) -> None:
         if ch == crtp.LOC_CH_POSITION:
@@ -678,8 +857,14 @@ class CrazyflieEmulator:
 
     # ------------------------------------------------------------------ commander
     def _clip_target(self, pos: np.ndarray) -> np.ndarray:
-        lim = np.array(self.env.arena_m) + 1.0
-        return np.clip(pos, [-lim[0], -lim[1], 0.0], lim)
+        """``pos`` inside the arena; a clipped target is said on the console (at most once a second)."""
+        lim = self.arena_m
+        clipped = np.clip(pos, [-lim[0], -lim[1], 0.0], lim)
+        if not np.array_equal(clipped, pos) and self.now() - self._clip_said_s > 1.0 and np.isfinite(pos).all():
+            self._clip_said_s = self.now()
+            self._print(f"CMDR: target ({pos[0]:.2f}, {pos[1]:.2f}, {pos[2]:.2f}) m clipped to the arena "
+                        f"(+-{lim[0]:g}, +-{lim[1]:g}, 0..{lim[2]:g} m)")  # fmt: skip
+        return clipped
 
     def _start_motors(self) -> bool:
         if not self.armed or self._param("stabilizer", "stop"):
@@ -814,6 +999,11 @@ class CrazyflieEmulator:
 
     # ------------------------------------------------------------------ simulation
     def _sim_loop(self) -> None:
+        """Tick at ``EMULATOR_HZ`` on the wall clock: late ticks are caught up back to back.
+
+        Behind by more than ``MAX_CATCH_UP_S`` (a stalled machine), the world skips ahead rather
+        than racing, and the console says how far it fell behind (``counters.late_s``).
+        """
         dt = 1.0 / EMULATOR_HZ
         next_t = time.monotonic()
         while not self._stop.is_set():
@@ -826,13 +1016,19 @@ class CrazyflieEmulator:
                     self._place_on_floor()
                 self.changed.notify_all()
             next_t += dt
-            sleep = next_t - time.monotonic()
-            if sleep > 0:
-                time.sleep(sleep)
-            else:
+            late = time.monotonic() - next_t
+            if late > MAX_CATCH_UP_S:
+                with self.lock:
+                    self.counters.late_s += late
+                    self._print(f"SYS: {late * 1000:.0f} ms behind real time, the world skipped ahead "
+                                f"(a busy machine)")  # fmt: skip
                 next_t = time.monotonic()
+            elif late < 0:
+                time.sleep(-late)
 
     def _tick(self, dt: float) -> None:
+        self.ticks += 1
+        self._serve_waiting()
         self._firmware_tick(dt)
         self.target_yaw_rad = math.remainder(self.target_yaw_rad, 2 * math.pi) if math.isfinite(
             self.target_yaw_rad) else float(self.world.rpy[0, 2])  # fmt: skip
@@ -888,16 +1084,11 @@ class CrazyflieEmulator:
                 self._tick_velocity(dt)
 
     def _tick_high_level(self, now: float) -> None:
-        if self.link_lost and self.motors:  # the client vanished mid-flight: the watchdog covers high level too
-            silent = now - self.last_rx_s
-            if silent > CUT_AFTER_S:
-                self._cut("client vanished, watchdog")
-                return
-            if silent > LEVEL_AFTER_S and not self._vanished_hold:
-                self._print("CMDR: client vanished, holding")
-                self._vanished_hold = True
-                self.hl_plan, self.hl_traj = None, None
-                self.target = self.world.pos[0].copy()
+        if self.link_lost and self.motors and not self._vanished_noted:
+            # the firmware's high-level planner feeds the commander itself, so the setpoint watchdog
+            # never fires: the drone flies its plan to the end and hovers there
+            self._print("HL: client vanished, the high-level commander keeps flying")
+            self._vanished_noted = True
         if self.hl_plan is not None:
             pos, yaw, done = fc.plan_point(self.hl_plan, now)
             self.target, self.target_yaw_rad = pos, yaw

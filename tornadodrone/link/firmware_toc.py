@@ -9,13 +9,15 @@ bitcraze/crazyflie-firmware (read through the search tool):
 | ``kalman`` (log and params) | src/modules/src/kalman_core/kalman_core.c, src/modules/src/estimator_kalman.c |
 | ``pm`` | src/hal/src/pm_stm32f4.c |
 | ``motor`` | src/modules/src/power_distribution_quadrotor.c (``LOG_UINT32 m1..m4``) |
+| ``pwm`` | src/drivers/src/motors.c (``LOG_UINT32 m1_pwm..m4_pwm``) |
 | ``supervisor.info``, ``sys.*``, ``stabilizer.stop``, ``system.arm`` | src/modules/src/supervisor.c |
 | ``pid_attitude``, ``pid_rate`` | src/modules/src/controller/attitude_pid_controller.c |
 | ``posCtlPid``, ``velCtlPid`` | src/modules/src/controller/position_controller_pid.c |
 | ``commander.enHighLevel`` | src/modules/src/crtp_commander_high_level.c |
 | ``locSrv`` | src/modules/src/crtp_localization_service.c |
 | ``deck.bc*`` | src/deck/core/deck_core.c (one read-only ``uint8`` per deck driver) |
-| ``led.bitmask`` | src/modules/src/platformservice / led param; ``ring.*`` src/deck/drivers/src/ledring12.c |
+| ``led.bitmask`` | src/modules/src/platformservice (led param) |
+| ``ring.*`` | src/deck/drivers/src/ledring12.c (the glowstep and fadeTime defaults are ours) |
 | ``activeMarker.*`` | src/deck/drivers/src/activeMarkerDeck.c |
 | ``controller.*`` | src/modules/src/controller/controller_pid.c |
 | ``range.*`` | src/deck/drivers/src/zranger2.c, multiranger.c |
@@ -82,6 +84,7 @@ LOG_TOC: list[LogVar] = [
                                 "varX varY varZ varPX varPY varPZ varD0 varD1 varD2 q0 q1 q2 q3"),  # fmt: skip
     *_logs("motor", LOG_UINT32, "m1 m2 m3 m4"),
     *_logs("motor", LOG_INT32, "m1req m2req m3req m4req"),
+    *_logs("pwm", LOG_UINT32, "m1_pwm m2_pwm m3_pwm m4_pwm"),  # src/drivers/src/motors.c: the timers' ratios
     LogVar("supervisor", "info", LOG_UINT16),
     *_logs("sys", LOG_UINT8, "canfly isFlying isTumbled"),
     *_logs("locSrv", LOG_FLOAT, "x y z qx qy qz qw"),
@@ -128,7 +131,11 @@ PARAM_TOC: list[ParamDef] = [
     *[ParamDef("deck", d, P_UINT8, 0, readonly=True) for d in DECKS],
     ParamDef("led", "bitmask", P_UINT8, 0),
     ParamDef("ring", "effect", P_UINT8, 6, persistent=True),
+    ParamDef("ring", "neffect", P_UINT32, 19, readonly=True),
     *_params("ring", P_UINT8, "solidRed=20 solidGreen=20 solidBlue=20 headlightEnable=0"),
+    *_params("ring", P_FLOAT, "glowstep=0.05 emptyCharge=3.1 fullCharge=4.2"),
+    ParamDef("ring", "fadeColor", P_UINT32, 0),
+    ParamDef("ring", "fadeTime", P_FLOAT, 0.5),
     *_params("activeMarker", P_UINT8, "front=10 back=3 left=8 right=1", persistent=True),
     ParamDef("activeMarker", "mode", P_UINT8, 3),
     ParamDef("cpu", "flash", P_UINT16, 1024, readonly=True),
@@ -136,6 +143,32 @@ PARAM_TOC: list[ParamDef] = [
     *_params("firmware", P_UINT32, "revision0=0 revision1=0", readonly=True),
     ParamDef("firmware", "modified", P_UINT8, 0, readonly=True),
 ]
+
+
+def _gain_fields() -> dict[tuple[str, str], str]:
+    """Which :class:`~tornadodrone.env.controllers.crazyflie_pid.CrazyfliePidParams` field each gain param sets.
+
+    The modelled cascade has one gain for x and y (roll and pitch), as the firmware's defaults
+    do: writing either of a pair sets it. The attitude and rate ``kff`` terms are not modelled.
+    """
+    out: dict[tuple[str, str], str] = {}
+    for axis, field in (("roll", "rp"), ("pitch", "rp"), ("yaw", "yaw")):
+        for term in ("kp", "ki", "kd"):
+            out[("pid_attitude", f"{axis}_{term}")] = f"att_{term}_{field}"
+            out[("pid_rate", f"{axis}_{term}")] = f"rate_{term}_{field}"
+    for axis, field in (("x", "xy"), ("y", "xy"), ("z", "z")):
+        for term, ours in (("Kp", "kp"), ("Ki", "ki"), ("Kd", "kd"), ("Kff", "kff")):
+            out[("posCtlPid", f"{axis}{term}")] = f"pos_{ours}_{field}"
+        for term, ours in (("Kp", "kp"), ("Ki", "ki"), ("Kd", "kd"), ("KFF", "kff")):
+            out[("velCtlPid", f"v{axis}{term}")] = f"vel_{ours}_{field}"
+    out |= {("pid_attitude", "yawMaxDelta"): "yaw_max_delta_deg", ("posCtlPid", "rLimit"): "rp_limit_deg",
+            ("posCtlPid", "pLimit"): "rp_limit_deg", ("posCtlPid", "xVelMax"): "vel_max_xy_mps",
+            ("posCtlPid", "yVelMax"): "vel_max_xy_mps", ("posCtlPid", "zVelMax"): "vel_max_z_mps",
+            ("posCtlPid", "thrustBase"): "thrust_base", ("posCtlPid", "thrustMin"): "thrust_min"}  # fmt: skip
+    return out
+
+
+GAIN_FIELDS = _gain_fields()
 
 
 def param_index(group: str, name: str) -> int:

@@ -1,0 +1,87 @@
+"""The emulator's link holds what cflib's own link test and a reconnecting program ask of it.
+
+cflib's ``sys_test/single_cf_grounded/test_link.py`` (from the sdist ``make cflib-examples``
+unpacks) measures a Crazyflie's link: a burst of 1000 echo packets, each answered in order, and
+the round-trip latency. Its ``bandwidth`` and ``latency`` methods run here unmodified, on the
+emulator's URI, with the thresholds it sets for a radio link (over 450 packets/s, under 8 ms).
+"""
+
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from tornadodrone.link import crtp
+from tornadodrone.link.emulate import emulator_env, load_emulate_config
+from tornadodrone.link.emulator import CrazyflieEmulator
+from tornadodrone.profiles import resolve_profile
+
+ROOT = Path(__file__).resolve().parents[1]
+SYS_TEST = ROOT / "build" / "cflib" / "src" / "sys_test" / "single_cf_grounded"
+CFG = load_emulate_config(resolve_profile("emulator", "flight"), {})
+pytestmark = pytest.mark.slow
+
+LINK_TEST = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from test_link import TestLink
+
+uri, tries = sys.argv[2], int(sys.argv[3])
+test = TestLink()
+test.setUp()
+passed = 0
+for _ in range(tries):
+    bandwidths = [test.bandwidth(uri, size, 1000) for size in (4, 28)]  # asserts every echo, in order
+    latencies = [test.latency(uri, size, 200) for size in (4, 28)]
+    passed += min(bandwidths) > 450 and max(latencies) < 8  # test_link.py's radio thresholds
+print(f"passed {passed} of {tries}", flush=True)
+"""
+
+
+@pytest.fixture
+def emu():
+    with CrazyflieEmulator(emulator_env(CFG), port=0, drone_start_m=CFG.drone_start_m, decks=CFG.decks) as e:
+        yield e
+
+
+@pytest.mark.skipif(not SYS_TEST.is_dir(), reason="run tools/fetch_cflib_examples.sh (make test does)")
+def test_cflib_link_test_passes_ten_of_ten(emu):
+    proc = subprocess.run([sys.executable, "-c", LINK_TEST, str(SYS_TEST), emu.uri, "10"], capture_output=True,
+                          text=True, timeout=300, env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
+    assert proc.returncode == 0, (proc.stdout[-2000:], proc.stderr[-3000:])
+    assert "passed 10 of 10" in proc.stdout, proc.stdout[-2000:]
+    assert emu.counters.tx_dropped == 0 and emu.counters.foreign == 0
+
+
+def test_a_client_that_reconnects_at_once_loses_no_datagram(emu):
+    """Each new socket's first datagram arrives before the emulator has noticed the last one close."""
+    for k in range(50):
+        c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        c.connect(emu.addr)
+        c.settimeout(2.0)
+        c.send(crtp.encode(crtp.LINKCTRL, crtp.LINK_ECHO, k.to_bytes(2, "little")))
+        while True:
+            pk = crtp.parse(c.recv(64))
+            if pk and (pk.port, pk.channel) == (crtp.LINKCTRL, crtp.LINK_ECHO):
+                break
+        assert pk.data == k.to_bytes(2, "little")
+        c.close()
+    assert emu.counters.links == 50 and emu.counters.foreign == 0
+
+
+def test_back_to_back_cflib_sessions_all_connect(emu):
+    import cflib.crtp
+    from cflib.crazyflie import Crazyflie
+    from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
+
+    cflib.crtp.init_drivers()
+    sessions = 10  # each close waits out cflib's 1 s receive timeout; benchmarks/bench_emulator.py runs 50
+    with tempfile.TemporaryDirectory() as cache:
+        for _ in range(sessions):
+            with SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=cache)) as scf:
+                assert scf.cf.param.get_value("deck.bcFlow2") == "1"
+    assert emu.counters.links == sessions and emu.counters.foreign == 0

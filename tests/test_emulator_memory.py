@@ -1,0 +1,128 @@
+"""The emulator's memories through cflib's own memory classes, as cflib's memory and LED-ring examples use them."""
+
+import json
+import threading
+
+import pytest
+
+from tornadodrone.link import firmware_mem as fm
+from tornadodrone.link import firmware_toc as toc
+from tornadodrone.link.emulate import emulator_env, load_emulate_config
+from tornadodrone.link.emulator import CrazyflieEmulator
+from tornadodrone.profiles import resolve_profile
+
+CFG = load_emulate_config(resolve_profile("emulator", "flight"), {})
+DECKS = ("bcFlow2", "bcLedRing", "bcLighthouse4")
+pytestmark = pytest.mark.slow
+
+
+def _emulator(state_path=None):
+    return CrazyflieEmulator(emulator_env(CFG), port=0, drone_start_m=CFG.drone_start_m, decks=DECKS,
+                             state_path=state_path)  # fmt: skip
+
+
+def _session(emu):
+    import cflib.crtp
+    from cflib.crazyflie import Crazyflie
+    from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
+
+    cflib.crtp.init_drivers()
+    return SyncCrazyflie(emu.uri, cf=Crazyflie())
+
+
+def _wait(start) -> tuple:
+    """Run ``start(callback)`` and wait for the callback's arguments."""
+    done, got = threading.Event(), []
+
+    def cb(*args):
+        got.extend(args)
+        done.set()
+
+    start(cb)
+    assert done.wait(10)
+    return tuple(got)
+
+
+def _mems(scf, type_id):
+    return scf.cf.mem.get_mems(type_id)
+
+
+def test_the_eeprom_holds_the_factory_radio_configuration_and_survives_a_restart(tmp_path):
+    from cflib.crazyflie.mem import MemoryElement
+
+    state = tmp_path / "cf.json"
+    with _emulator(state) as emu, _session(emu) as scf:
+        (eeprom,) = _mems(scf, MemoryElement.TYPE_I2C)
+        _wait(eeprom.update)
+        assert eeprom.valid and eeprom.elements["radio_channel"] == 80 and eeprom.elements["radio_speed"] == 2
+        assert eeprom.elements["radio_address"] == 0xE7E7E7E7E7
+        eeprom.elements["radio_channel"] = 42
+        eeprom.elements["radio_address"] = 0xE7E7E7E701
+        _wait(eeprom.write_data)
+        scf.cf.param.set_value("pid_rate.roll_kp", 200.0)
+        scf.cf.param.persistent_store("pid_rate.roll_kp", lambda *a: None)
+        assert emu.wait_for(lambda e: e.stored.get(toc.param_index("pid_rate", "roll_kp")) == 200.0, 5)
+    assert json.loads(state.read_text())["stored_params"] == {"pid_rate.roll_kp": 200.0}
+    with _emulator(state) as emu, _session(emu) as scf:  # power-cycled: EEPROM and stored params are back
+        (eeprom,) = _mems(scf, MemoryElement.TYPE_I2C)
+        _wait(eeprom.update)
+        assert eeprom.valid and eeprom.elements["radio_channel"] == 42
+        assert eeprom.elements["radio_address"] == 0xE7E7E7E701
+        assert float(scf.cf.param.get_value("pid_rate.roll_kp")) == 200.0
+        assert emu.world.params.ctrl.cf.rate_kp_rp == 200.0  # and the controller flies it
+
+
+def test_a_corrupt_state_file_is_refused_naming_it(tmp_path):
+    state = tmp_path / "cf.json"
+    state.write_text('{"eeprom": "zz"}')
+    with pytest.raises(ValueError, match="cf.json: not an emulator state file"):
+        _emulator(state)
+
+
+def test_each_deck_present_has_a_valid_one_wire_memory_that_can_be_rewritten():
+    from cflib.crazyflie.mem import MemoryElement
+
+    with _emulator() as emu, _session(emu) as scf:
+        ows = _mems(scf, MemoryElement.TYPE_1W)
+        assert len(ows) == len(DECKS)
+        for ow, deck in zip(ows, DECKS, strict=True):  # cflib reads every 1-wire memory on connect
+            assert ow.valid and ow.elements["Board name"] == deck and (ow.vid, ow.pid) == fm.DECK_IDS[deck]
+        ow = ows[0]
+        ow.elements["Board name"] = "bcFlow2-test"
+        _wait(ow.write_data)
+        ow.valid = False
+        _wait(ow.update)
+        assert ow.valid and ow.elements["Board name"] == "bcFlow2-test"
+
+
+def test_led_ring_colours_and_timings_reach_their_memories():
+    from cflib.crazyflie.mem import MemoryElement
+
+    with _emulator() as emu, _session(emu) as scf:
+        (leds,) = _mems(scf, MemoryElement.TYPE_DRIVER_LED)
+        leds.leds[0].set(r=255, g=0, b=0)
+        leds.leds[11].set(r=0, g=0, b=255)
+        _wait(leds.write_data)
+        colours = next(m for m in emu.memories if m.type_id == fm.MEM_TYPE_LED).data
+        assert colours[:2] == bytes([0xF8, 0x00]) and colours[22:24] == bytes([0x00, 0x1F])  # RGB565 red, blue
+        (timing,) = _mems(scf, MemoryElement.TYPE_DRIVER_LEDTIMING)
+        timing.add(25, {"r": 100, "g": 0, "b": 0})
+        timing.add(50, {"r": 0, "g": 100, "b": 0}, fade=True)
+        _wait(timing.write_data)
+        quads = next(m for m in emu.memories if m.type_id == fm.MEM_TYPE_LED_TIMING).data
+        assert quads[0] == 25 and quads[4] == 50 and quads[7] & 0x10 and bytes(quads[8:12]) == bytes(4)
+        scf.cf.param.set_value("ring.fadeTime", 1.5)
+        assert emu.wait_for(lambda e: e.params[toc.param_index("ring", "fadeTime")] == 1.5, 5)
+
+
+def test_deck_memory_lists_the_decks_with_a_memory_and_reads_them():
+    from cflib.crazyflie.mem import MemoryElement
+
+    with _emulator() as emu, _session(emu) as scf:
+        (decks,) = _mems(scf, MemoryElement.TYPE_DECK_MEMORY)
+        (found,) = _wait(decks.query_decks)
+        assert [m.name for m in found.values()] == [fm.DECK_MEMORY_NAMES["bcLighthouse4"]]
+        (mem,) = found.values()
+        assert mem.is_started and mem.supports_read and not mem.supports_write
+        addr, data = _wait(lambda cb: mem.read(0, 10, cb))
+        assert addr == 0 and bytes(data) == bytes(10)

@@ -1,0 +1,144 @@
+"""The memories an emulated Crazyflie 2.1 lists on CRTP port 4, laid out as the firmware lays them out.
+
+cflib finds memories by type (``Memory.get_mems(type)``), reads and writes them in chunks of
+at most 24 bytes, and decodes each type's layout itself; the emulator keeps each memory as
+bytes and answers reads and writes. Layouts (as cflib's ``cflib/crazyflie/mem`` decodes them):
+
+| memory | type | layout |
+|---|---|---|
+| EEPROM (24AA64, 8 KiB) | 0x00 | ``"0xBC"``, version 1, channel, speed, trims, radio address, checksum |
+| one 1-wire memory per deck present | 0x01 | header ``0xEB``, pins, vid, pid, CRC; name, revision, CRC |
+| LED ring colours (12 LEDs, RGB565) | 0x10 | 24 bytes, while the LED-ring deck is present |
+| LED ring timings | 0x17 | ``(time, rgb565, flags)`` quads, while the LED-ring deck is present |
+| trajectories | 0x12 | 4096 bytes (crtp_commander_high_level.c) |
+| deck memory | 0x19 | version 3 info section (8 entries of 32 bytes), command section at 0x1000 |
+
+The EEPROM's radio configuration is the factory one (channel 80, 2 Mbit/s, address
+0xE7E7E7E7E7). Deck vids/pids are the ``.vid``/``.pid`` of the firmware's deck drivers (checked
+for bcFlow2, bcLighthouse4, bcMultiranger, bcLedRing and bcAI; bcZRanger2, bcLoco and
+bcActiveMarker are our own table).
+"""
+
+from __future__ import annotations
+
+import struct
+from binascii import crc32
+from dataclasses import dataclass, field
+
+MEM_TYPE_EEPROM, MEM_TYPE_1W, MEM_TYPE_LED, MEM_TYPE_TRAJ = 0x00, 0x01, 0x10, 0x12
+MEM_TYPE_LED_TIMING, MEM_TYPE_DECK = 0x17, 0x19
+EEPROM_BYTES = 8192  # 24AA64 on the Crazyflie 2.x
+OW_BYTES = 112  # a deck's 1-wire EEPROM (cflib's OWElement.erase writes this many)
+LED_COUNT = 12
+LED_TIMING_BYTES = 4 * 64
+TRAJECTORY_BYTES = 4096
+DECK_INFO_VERSION = 3
+DECK_INFO_ENTRY_BYTES = 0x20
+DECK_INFO_ENTRIES = 8
+DECK_COMMAND_ADDRESS = 0x1000
+DECK_REGION_BYTES = 0x10000000  # each deck's memory window (cflib DeckMemory.MEMORY_MAX_SIZE)
+# deck driver: (vid, pid); src/deck/drivers/src/*.c
+DECK_IDS = {"bcFlow2": (0xBC, 0x0F), "bcZRanger2": (0xBC, 0x0E), "bcLighthouse4": (0xBC, 0x10),
+            "bcLoco": (0xBC, 0x06), "bcMultiranger": (0xBC, 0x0C), "bcLedRing": (0xBC, 0x01),
+            "bcAI": (0xBC, 0x12), "bcActiveMarker": (0xBC, 0x13)}  # fmt: skip
+# decks whose drivers declare a deck memory (a firmware to read or upgrade): name shown to cflib
+DECK_MEMORY_NAMES = {"bcLighthouse4": "Lighthouse FPGA", "bcAI": "ESP32"}
+
+
+@dataclass
+class Memory:
+    """One memory: ``type_id`` as cflib names it, its bytes, and the 8-byte serial a 1-wire memory reports."""
+
+    type_id: int
+    data: bytearray
+    serial: bytes = bytes(8)
+    writable: bool = True
+    size: int = 0  # reported size [bytes]; 0: len(data)
+
+    def read(self, addr: int, n: int) -> bytes | None:
+        """``n`` bytes from ``addr``; None outside the memory (the firmware answers EIO)."""
+        if addr < 0 or addr + n > len(self.data):
+            return None
+        return bytes(self.data[addr : addr + n])
+
+    def write(self, addr: int, chunk: bytes) -> bool:
+        """Write ``chunk`` at ``addr``; False if read-only or outside the memory."""
+        if not self.writable or addr < 0 or addr + len(chunk) > len(self.data):
+            return False
+        self.data[addr : addr + len(chunk)] = chunk
+        return True
+
+    @property
+    def reported_size(self) -> int:
+        return self.size or len(self.data)
+
+
+@dataclass
+class DeckMemory(Memory):
+    """The deck memory: an info section, a command section, and one read-only window per deck with memory."""
+
+    windows: dict[int, int] = field(default_factory=dict)  # base address -> bytes readable there (zeros)
+
+    def read(self, addr: int, n: int) -> bytes | None:
+        for base, length in self.windows.items():
+            if base <= addr and addr + n <= base + length:
+                return bytes(n)
+        return super().read(addr, n)
+
+    def write(self, addr: int, chunk: bytes) -> bool:
+        cmd = DECK_COMMAND_ADDRESS
+        return cmd <= addr and addr + len(chunk) <= cmd + DECK_INFO_ENTRIES * 0x20 and super().write(addr, chunk)
+
+
+def eeprom_image(channel: int = 80, speed: int = 2, pitch_trim: float = 0.0, roll_trim: float = 0.0,
+                 address: int = 0xE7E7E7E7E7) -> bytearray:  # fmt: skip
+    """The EEPROM with a version-1 configuration block and its checksum, the rest erased (0xFF)."""
+    block = b"0xBC" + struct.pack("<BBBffBI", 1, channel, speed, pitch_trim, roll_trim, address >> 32,
+                                  address & 0xFFFFFFFF)  # fmt: skip
+    block += bytes([sum(block) % 256])
+    return bytearray(block + b"\xff" * (EEPROM_BYTES - len(block)))
+
+
+def ow_image(name: str, vid: int, pid: int, revision: str = "A") -> bytearray:
+    """A deck's 1-wire EEPROM: header with CRC, board name and revision elements with CRC, the rest erased."""
+    header = struct.pack("<BIBB", 0xEB, 0, vid, pid)
+    header += bytes([crc32(header) & 0xFF])
+    elements = b""
+    for key, text in ((1, name), (2, revision)):
+        elements += bytes([key, len(text)]) + text.encode("latin-1")
+    body = bytes([0, len(elements)]) + elements
+    body += bytes([crc32(body) & 0xFF])
+    image = header + body
+    return bytearray(image + b"\xff" * (OW_BYTES - len(image)))
+
+
+def deck_memory(decks: tuple[str, ...]) -> DeckMemory:
+    """Info section (version 3) with an entry per present deck that has a deck memory."""
+    info = bytearray(1 + DECK_INFO_ENTRIES * DECK_INFO_ENTRY_BYTES)
+    info[0] = DECK_INFO_VERSION
+    windows = {}
+    for slot, deck in enumerate(d for d in decks if d in DECK_MEMORY_NAMES):
+        base = (slot + 1) * DECK_REGION_BYTES
+        valid_started_readable = 0b111
+        entry = struct.pack("<BBLLL18s", valid_started_readable, 0, 0, 0, base, DECK_MEMORY_NAMES[deck].encode())
+        start = 1 + slot * DECK_INFO_ENTRY_BYTES
+        info[start : start + len(entry)] = entry
+        windows[base] = 0x10000  # a 64 KiB firmware image of zeros to read back
+    data = info + bytearray(DECK_COMMAND_ADDRESS - len(info)) + bytearray(DECK_INFO_ENTRIES * 0x20)
+    return DeckMemory(MEM_TYPE_DECK, data, writable=True, size=DECK_REGION_BYTES * (1 + DECK_INFO_ENTRIES),
+                      windows=windows)  # fmt: skip
+
+
+def build_memories(decks: tuple[str, ...], eeprom: bytearray | None = None) -> list[Memory]:
+    """The memory list in the firmware's order: EEPROM, the decks' 1-wire memories, LED ring, trajectories, decks."""
+    mems = [Memory(MEM_TYPE_EEPROM, eeprom if eeprom is not None else eeprom_image())]
+    for k, deck in enumerate(decks):
+        vid, pid = DECK_IDS[deck]
+        serial = bytes([0x2D, *(k + 1).to_bytes(6, "little"), 0x00])  # family 0x2D: DS28E05 1-wire EEPROM
+        mems.append(Memory(MEM_TYPE_1W, ow_image(deck, vid, pid), serial=serial))
+    if "bcLedRing" in decks:
+        mems.append(Memory(MEM_TYPE_LED, bytearray(2 * LED_COUNT)))
+        mems.append(Memory(MEM_TYPE_LED_TIMING, bytearray(LED_TIMING_BYTES)))
+    mems.append(Memory(MEM_TYPE_TRAJ, bytearray(TRAJECTORY_BYTES)))
+    mems.append(deck_memory(decks))
+    return mems
