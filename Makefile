@@ -80,9 +80,10 @@ demo: setup
 # The README's results table: bundled agent and baseline over the ten table scenarios, 500 episodes, seed 1.
 reproduce: setup
 	rm -rf runs/reproduce
-	$(BIN)/tornado eval --scenario table --episodes 500 --seed 1 --out runs/reproduce/agent
-	$(BIN)/tornado baseline --scenario table --episodes 500 --seed 1 --out runs/reproduce/baseline
-	$(BIN)/tornado report runs/reproduce/agent runs/reproduce/baseline --out runs/reproduce/report
+	$(BIN)/tornado eval --scenario table --episodes 500 --seed 201 --seeds 3 --out runs/reproduce/agent
+	$(BIN)/tornado eval --scenario table --episodes 500 --seed 201 --seeds 3 --zero-residual --out runs/reproduce/law
+	$(BIN)/tornado baseline --scenario table --episodes 500 --seed 201 --seeds 3 --out runs/reproduce/baseline
+	$(BIN)/tornado report runs/reproduce/agent runs/reproduce/law runs/reproduce/baseline --out runs/reproduce/report
 	@echo "table: runs/reproduce/report/comparison.md"
 
 # Bundle a training run's agent and model card (`tornado train` writes both): make bundle RUN=runs/train-...

@@ -61,7 +61,8 @@ if __name__ == "__main__":
             commander.takeoff(0.5, 2.0)
             print(f"hovering at z = {height_when(scf, lambda z: z > 0.45):.3f} m")
             commander.land(0.0, 2.0)
-            print(f"landed at z = {height_when(scf, lambda z: z < 0.05):.3f} m")
+            z = height_when(scf, lambda z: z < 0.05)
+            print(f"landed at z = {z:.3f} m" if z < 0.05 else f"not down after 20 s: z = {z:.3f} m")
             commander.stop()
     finally:
         emulator.send_signal(signal.SIGINT)

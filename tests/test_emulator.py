@@ -307,9 +307,13 @@ LOG_TYPES = ["uint8_t", "uint16_t", "uint32_t", "int8_t", "int16_t", "int32_t", 
 
 
 @pytest.mark.slow
-def test_every_log_type_cflib_offers(emu, scf):
+def test_every_log_type_cflib_offers(emu, scf, monkeypatch):
     from cflib.crazyflie.log import LogConfig
     from cflib.crazyflie.syncLogger import SyncLogger
+
+    from tornadodrone.link import emulator
+
+    monkeypatch.setattr(emulator, "VBAT_NOISE_V", 0.0)  # a steady 4.1 V, so that each type's conversion shows
 
     got = {}
     for t in LOG_TYPES:

@@ -149,3 +149,30 @@ def test_moving_pad_scenarios_really_move():
     prof = Profile(env=EnvConfig(pad=PadConfig(motions=["linear"])))
     r = run_scenario(prof, lambda n, dt: EkfPidBaseline(n, dt, prof.baseline), episodes=8)
     assert r.episodes["velocity_correlation"].notna().all()
+
+
+def test_several_evaluation_seeds_pool_into_one_run(tmp_path):
+    from tornadodrone.evaluation.runner import episode_seeds
+
+    prof = load_profile(resolve_scenarios("lmpl")[0])
+    pooled = run_scenario(prof, lambda n, dt: EkfPidBaseline(n, dt, prof.baseline), episodes=4, seed=[7, 8])
+    alone = [run_scenario(prof, lambda n, dt: EkfPidBaseline(n, dt, prof.baseline), episodes=4, seed=s)
+             for s in (7, 8)]  # fmt: skip
+    assert pooled.summary["seed"] == [7, 8] and pooled.summary["episodes"] == 8
+    want = np.concatenate([episode_seeds(7, 4), episode_seeds(8, 4)])
+    assert (pooled.episodes["seed"].to_numpy().astype(np.uint64) == want).all()
+    # each pooled episode is the episode its seed draws alone: the same outcome and offset
+    alone_eps = pd.concat([a.episodes for a in alone], ignore_index=True)
+    pd.testing.assert_series_equal(pooled.episodes["outcome"], alone_eps["outcome"])
+    np.testing.assert_allclose(pooled.episodes["touchdown_offset_cm"], alone_eps["touchdown_offset_cm"], atol=1e-6)
+
+
+def test_baseline_seeds_option_records_every_seed(tmp_path):
+    res = CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--episodes", "3", "--seed", "11", "--seeds", "3",
+                                   "--out", str(tmp_path / "bl")])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "seeds 11-13, pooled" in res.output
+    run = json.loads((tmp_path / "bl" / "run.json").read_text())
+    assert run["seed"] == [11, 12, 13] and run["episodes"] == {"SPL": 9}
+    line = one_line_error(CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--seeds", "2", "--workers", "2"]))
+    assert "--seeds 2 with --workers 2" in line

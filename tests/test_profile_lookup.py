@@ -48,7 +48,7 @@ def test_ids_of_each_kind_and_paths(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     "name, kind, message",
     [
-        ("nope", "train", "nope: no such train profile (known: paper-td3, tornado"),
+        ("nope", "train", "nope: no such train profile (known: paper-td3, pure-drl, tornado"),
         ("nope", "flight", "known: dry-run, dry-run-vrpn, emulator, vicon"),
         ("missing.yaml", "train", "missing.yaml: no such profile file"),
     ],

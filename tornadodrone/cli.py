@@ -277,6 +277,10 @@ SeedOpt = Annotated[
     int | None, typer.Option(help=f"Evaluation seed, 0-{SEED_MAX} (default: drawn at random; run.json records it).")
 ]
 OutOpt = Annotated[Path | None, typer.Option(help="Run folder (default: runs/<command>-<time>).")]
+EvalSeedsOpt = Annotated[
+    int, typer.Option("--seeds", help="Evaluate on this many seeds (--seed and the next ones), --episodes each, "
+                      "pooled in one run folder: comparisons rest on more than one seed's draws.")
+]
 ForceOpt = Annotated[
     bool, typer.Option(help="Write into an existing run folder, first removing what an earlier eval or baseline wrote "
                        "there (its .tornado-output.json lists it); other files stay.")
@@ -349,17 +353,23 @@ def _run_sharded(kind, profiles, controller_for, out, episodes, seed, extra, wor
 
 
 def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path | None, episodes, seed, extra=None,
-                   make_world=None, force: bool = False, workers: int = 1):  # fmt: skip
+                   make_world=None, force: bool = False, workers: int = 1, n_seeds: int = 1):  # fmt: skip
     from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
     from tornadodrone.evaluation.suite import run_suite, scenario_dirname
 
-    out = out or Path("runs") / f"{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
-    prepare_output_folder(out, force, owned=run_entries(scenario_dirname(p.name) for p in profiles))
     if seed is None:  # drawn, used and saved in run.json, so the run can be repeated
         import secrets
 
         seed = secrets.randbits(31)
+    if n_seeds > 1:
+        if workers > 1:
+            _fail(f"--seeds {n_seeds} with --workers {workers}: pooled seeds run in one process (drop --workers)")
+        if seed + n_seeds - 1 > SEED_MAX:
+            _fail(f"--seed {seed} with --seeds {n_seeds} runs past the largest seed {SEED_MAX}")
+        seed = list(range(seed, seed + n_seeds))
+    out = out or Path("runs") / f"{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
+    prepare_output_folder(out, force, owned=run_entries(scenario_dirname(p.name) for p in profiles))
     if workers > 1:
         results = _run_sharded(kind, profiles, controller_for, out, episodes, seed, extra, workers)
     else:
@@ -395,7 +405,8 @@ def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path
         prec = f"{p['mean']:.2f} ± {p['std']:.2f}"
         table.add_row(r.name, str(s["episodes"]), rate, ci, prec, crashes, f"{r.wall_s:.1f}")
     console.print(table)
-    console.print(f"run folder: {out} (seed {seed})")
+    seeds = f"seeds {seed[0]}-{seed[-1]}, pooled" if isinstance(seed, list) else f"seed {seed}"
+    console.print(f"run folder: {out} ({seeds})")
 
 
 @app.command()
@@ -409,6 +420,7 @@ def baseline(
     force: ForceOpt = False,
     workers: WorkersOpt = 1,
     controller: ControllerOpt = None,
+    seeds: EvalSeedsOpt = 1,
 ) -> None:
     """Run the paper's EKF + PID baseline through scenarios; write a run folder and print the table."""
     _check_workers(workers, physics)
@@ -418,8 +430,9 @@ def baseline(
     _check_range("--seed", seed, 0, SEED_MAX)
     make_world = _world_factory(physics, gui)
     profiles = _load_scenarios(scenario, controller, physics)
+    _check_range("--seeds", seeds, 1, 64)
     _run_and_print("baseline", profiles, lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), out,
-                   episodes, seed, {"physics": physics}, make_world, force, workers)  # fmt: skip
+                   episodes, seed, {"physics": physics}, make_world, force, workers, seeds)  # fmt: skip
 
 
 @app.command(name="eval")
@@ -439,6 +452,7 @@ def evaluate(
     zero_residual: Annotated[
         bool, typer.Option(help="Fly the agent's guidance law alone, its network's residual zeroed (residual agents).")
     ] = False,
+    seeds: EvalSeedsOpt = 1,
 ) -> None:
     """Evaluate a trained policy (default: the bundled agent); write a run folder and print the table.
 
@@ -450,6 +464,7 @@ def evaluate(
 
     _check_range("--episodes", episodes, 1, MAX_EPISODES)
     _check_range("--seed", seed, 0, SEED_MAX)
+    _check_range("--seeds", seeds, 1, 64)
     policy = policy or BUNDLED_POLICY
     make_world = _world_factory(physics, gui)
     try:
@@ -463,7 +478,7 @@ def evaluate(
     _run_and_print(
         "eval", profiles, lambda prof: (lambda n, dt: agent),
         out, episodes, seed, {"policy": str(policy), "physics": physics, "zero_residual": zero_residual}, make_world,
-        force, workers,
+        force, workers, seeds,
     )  # fmt: skip
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
@@ -82,7 +82,7 @@ def run_scenario(
     profile: Profile,
     make_controller: Callable[[int, float], Controller],
     episodes: int | None = None,
-    seed: int | None = None,
+    seed: int | Sequence[int] | None = None,
     out_dir: Path | None = None,
     on_step: Callable[[int, int], None] | None = None,
     make_world: Callable[..., World] = World,
@@ -90,17 +90,23 @@ def run_scenario(
     """Run ``episodes`` episodes of ``profile``'s scenario; write the run folder if ``out_dir``.
 
     Args:
+        episodes: episodes per evaluation seed.
+        seed: the evaluation seed, or several: each draws ``episodes`` episodes, pooled in one
+            batch and one table (``tornado eval --seeds N``), so a comparison rests on more than
+            one seed's draws. The summary records what ran.
         make_controller: ``(n, dt_s) -> Controller`` for a batch of n drones at the policy rate.
         on_step: called with (step, max_steps) after every policy step (progress bars).
         make_world: ``(cfg, n=...) -> World``; pass ``BulletWorld`` to fly the episodes in PyBullet.
     """
     t0 = time.perf_counter()
     cfg = profile.env
-    n = episodes or profile.evaluation.episodes
-    _check_trace_memory(profile.name, n, cfg.max_policy_steps)
+    per_seed = episodes or profile.evaluation.episodes
     seed = profile.evaluation.seed if seed is None else seed
+    eval_seeds = [int(seed)] if isinstance(seed, int | np.integer) else [int(s) for s in seed]
+    n = per_seed * len(eval_seeds)
+    _check_trace_memory(profile.name, n, cfg.max_policy_steps)
     world = make_world(cfg, n=n)
-    seeds = episode_seeds(seed, n)
+    seeds = np.concatenate([episode_seeds(s, per_seed) for s in eval_seeds])
     world.reset(seeds=seeds)
     dt = 1.0 / cfg.policy_hz
     ctrl = make_controller(n, dt)
@@ -166,7 +172,8 @@ def run_scenario(
     )
     summary = metrics.summarize(table, wind_rec)
     summary.update({"scenario": profile.name, "controller": ctrl.name, "controller_config": ctrl.describe(),
-                    "realism": cfg.realism.name, "seed": seed, "policy_steps": steps})  # fmt: skip
+                    "realism": cfg.realism.name, "seed": eval_seeds[0] if len(eval_seeds) == 1 else eval_seeds,
+                    "policy_steps": steps})  # fmt: skip
     if hasattr(world, "close"):
         world.close()
     wall = time.perf_counter() - t0

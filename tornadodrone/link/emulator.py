@@ -66,6 +66,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env.world import World, quat_to_rpy, rot_to_quat
@@ -95,6 +96,14 @@ LINK_BURST = 32  # packets that may leave back to back before the pace applies
 TX_QUEUE = 2048  # packets waiting to go out; beyond it a packet is dropped (counted in tx_dropped), as a full
 # firmware CRTP queue drops it
 NEWCOMER_QUEUE = 4096  # at most this many waiting datagrams; beyond it they count as foreign at once
+# Telemetry noise of a real Crazyflie 2.1, per 100 Hz log sample: the white part (std of first
+# differences / sqrt 2, median over NanoBench's 21 flights in shared/data/nanobench) at rest and
+# with the motors on (rotor vibration). The state estimate needs none: the world's onboard
+# Kalman filter gives it.
+ACC_NOISE_G = {False: 0.0007, True: 0.012}  # accelerometer [g]
+GYRO_NOISE_RAD_S = {False: 0.0015, True: 0.041}  # gyro [rad/s]
+ATTITUDE_NOISE_DEG = 0.0005  # attitude estimate at rest [deg]
+VBAT_NOISE_V = 0.006  # pm.vbat [V]
 # Kept for callers of the first emulator.
 LOG_VARS = [(v.group, v.name) for v in toc.LOG_TOC]
 PARAMS = [(p.group, p.name, p.type_id, p.default) for p in toc.PARAM_TOC]
@@ -249,6 +258,7 @@ class CrazyflieEmulator:
         self.peer: tuple[str, int] | None = None
         self.setpoints_received = 0
         self.ticks = 0  # emulator ticks run (1 / EMULATOR_HZ of world time each)
+        self._acc_world = np.zeros(3)  # the drone's acceleration over the last tick [m/s^2, world]
         self.console: list[str] = []  # every console line printed
         self.events: list[tuple[float, str]] = []  # (emulator time [s], console line)
         self.trace: deque[tuple[float, np.ndarray, bool]] | None = deque(maxlen=EMULATOR_HZ * 900) if trace else None
@@ -256,6 +266,7 @@ class CrazyflieEmulator:
             self._set_param(idx, value)
         self._place_on_floor()
         self._rng = np.random.default_rng(seed)
+        self._telemetry_rng = np.random.default_rng([seed, 1])  # the sim thread's own stream
         self._stop = threading.Event()
         self._t0 = time.monotonic()
         self._last_ping_s = 0.0
@@ -593,31 +604,36 @@ class CrazyflieEmulator:
         pos, vel = w.pos[0], w.vel[0]
         if w.cfg.realism.onboard_estimator:  # what the firmware would log: its estimate
             pos, vel = w.onboard.est[0, :3], w.onboard.est[0, 3:]
-        rpy = np.degrees(quat_to_rpy(w.quat)[0])
+        flying = bool(self.motors)
+        noise = self._telemetry_rng.standard_normal(9)
+        rpy = np.degrees(quat_to_rpy(w.quat)[0]) + ATTITUDE_NOISE_DEG * noise[:3] * [1, 1, 0]
         qx, qy, qz, qw = w.quat[0]
-        gyro = np.degrees(w.omega[0])
-        acc_g = [0.0, 0.0, 1.0]  # at rest or hovering [g]
+        gyro = np.degrees(w.omega[0] + GYRO_NOISE_RAD_S[flying] * noise[3:6])
+        # specific force in the body frame [g]: what the accelerometer reads
+        body = Rotation.from_quat(w.quat[0]).inv().apply(self._acc_world + [0.0, 0.0, cf.GRAVITY_MPS2])
+        acc_g = body / cf.GRAVITY_MPS2 + ACC_NOISE_G[flying] * noise[6:9]
+        vbat = self.battery_v + VBAT_NOISE_V * self._telemetry_rng.standard_normal()
+        acc_est_g = self._acc_world / cf.GRAVITY_MPS2  # the estimator's world acceleration, gravity removed [g]
         tgt = self.target
         pwm = np.clip(w.rpm[0] / cf.MAX_RPM, 0, 1) * 65535 if self.motors else np.zeros(4)
         thrust = float(pwm.mean()) if self.motors else 0.0
         var = 1e-4 + 1e-6 * math.sin(now)  # converged kalman position variance [m^2]
         sup = self._supervisor_bits()
-        flying = int(self.motors)
         values = {
             # the firmware logs pitch with the legacy inverted sign
-            "stateEstimate": [*pos, *vel, 0.0, 0.0, 0.0, rpy[0], -rpy[1], rpy[2], qx, qy, qz, qw],
+            "stateEstimate": [*pos, *vel, *acc_est_g, rpy[0], -rpy[1], rpy[2], qx, qy, qz, qw],
             "stateEstimateZ": [*(pos * 1000), *(vel * 1000)],
             "stabilizer": [rpy[0], -rpy[1], rpy[2], thrust],
             "ctrltarget": [*tgt, *self.command_vel, 0.0, 0.0, 0.0, 0.0, 0.0, math.degrees(self.target_yaw_rad)],
             "gyro": list(gyro),
             "acc": list(acc_g),
-            "pm": [self.battery_v, 0.0, self.battery_v * 1000, 0, int(100 * (self.battery_v - 3.0) / 1.2)],
-            "kalman": [flying, *pos, *vel, 0.0, 0.0, 0.0, var, var, var, var, var, var, 1e-4, 1e-4, 1e-4,
+            "pm": [vbat, 0.0, vbat * 1000, 0, int(100 * (vbat - 3.0) / 1.2)],
+            "kalman": [int(flying), *pos, *vel, 0.0, 0.0, 0.0, var, var, var, var, var, var, 1e-4, 1e-4, 1e-4,
                        qw, qx, qy, qz],  # fmt: skip
             "motor": [*pwm, *pwm],
             "pwm": list(pwm),
             "supervisor": [sup],
-            "sys": [int(self.armed), flying, 0],
+            "sys": [int(self.armed), int(flying), 0],
             "locSrv": list(self.extpose) if self.extpose else [0.0] * 7,
             "range": [max(0.0, pos[2]) * 1000, *[8000.0] * 5],  # nothing in reach: cflib's Multiranger reads None
             "controller": [thrust, rpy[0], -rpy[1], rpy[2], rpy[0], -rpy[1], rpy[2], *gyro],
@@ -1059,7 +1075,9 @@ class CrazyflieEmulator:
         w.status[0] = 0  # the emulator keeps flying; the flight code judges landings
         yaw = float(w.rpy[0, 2])  # steer the shorter way round: the PID sees a wrapped yaw error
         w.target_yaw[0] = yaw + math.remainder(self.target_yaw_rad - yaw, 2 * math.pi)
+        vel_before = w.vel[0].copy()
         w.step(self.target[None, :])
+        self._acc_world = (w.vel[0] - vel_before) * EMULATOR_HZ
         if before is not None:  # motors off on the floor: the drone stays where it lies
             w.pos[0], w.quat[0] = before
             w.vel[0], w.omega[0] = 0.0, 0.0
