@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce bundle clean
+.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce ablation bundle clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -77,7 +77,8 @@ demo: setup
 	$(BIN)/tornado report runs/demo/agent runs/demo/baseline --out runs/demo/report
 	@echo "report: runs/demo/report/report.md"
 
-# The README's results table: bundled agent and baseline over the ten table scenarios, 500 episodes, seed 1.
+# The README's results table: the bundled agent, its law alone and the baseline over the ten table scenarios,
+# seeds 201-203 pooled, 500 episodes each.
 reproduce: setup
 	rm -rf runs/reproduce
 	$(BIN)/tornado eval --scenario table --episodes 500 --seed 201 --seeds 3 --out runs/reproduce/agent
@@ -85,6 +86,22 @@ reproduce: setup
 	$(BIN)/tornado baseline --scenario table --episodes 500 --seed 201 --seeds 3 --out runs/reproduce/baseline
 	$(BIN)/tornado report runs/reproduce/agent runs/reproduce/law runs/reproduce/baseline --out runs/reproduce/report
 	@echo "table: runs/reproduce/report/comparison.md"
+
+# What each of the law's gates and tuned terms adds: the bundled agent against itself with one switched
+# back to GuidanceConfig's plain default, 500 episodes of seed 201 per scenario (docs/agent.md#ablation).
+ABLATIONS = no-turn-gate:residual_xy_turn_window_s=0 no-still-gate:residual_xy_still_mps=0,residual_xy_full_mps=0 \
+	full-xy-residual:residual_xy_gain=1 no-settle:settle_speed_mps=null no-speed-step:max_step_speed_s=0 \
+	no-speed-radius:descend_radius_speed_s=0 no-descend-lookahead:descend_lookahead_s=null \
+	lookahead-0.3:lookahead_s=0.3 radius-0.25:descend_radius_m=0.25
+ablation: setup
+	rm -rf runs/ablation
+	$(BIN)/tornado -q eval --scenario table --episodes 500 --seed 201 --out runs/ablation/agent
+	for a in $(ABLATIONS); do \
+		name=$${a%%:*}; opts=$$(echo $${a#*:} | tr ',' ' ' | sed 's/[^ ]*/--guidance &/g'); \
+		$(BIN)/tornado -q eval --scenario table --episodes 500 --seed 201 $$opts --out runs/ablation/$$name || exit 1; \
+	done
+	$(BIN)/tornado report runs/ablation/* --out runs/ablation/report --format md,csv
+	@echo "table: runs/ablation/report/comparison.md"
 
 # Bundle a training run's agent and model card (`tornado train` writes both): make bundle RUN=runs/train-...
 bundle:

@@ -101,8 +101,10 @@ def test_dry_run_lands_on_static_and_moving_pad(actor, tmp_path, scenario):
     assert "armed" in events(log) and "agent takes over" in events(log)
     from tornadodrone.report.build import build_report
 
-    report = build_report([tmp_path], tmp_path / "report")  # the flight log is a run folder report reads
+    steps = []
+    report = build_report([tmp_path], tmp_path / "report", on_progress=lambda *a: steps.append(a))  # a run folder
     assert "| FLIGHT | 100.0 |" in report.read_text()
+    assert steps and steps[-1][0] == steps[-1][1] and [d for d, _, _ in steps] == list(range(1, len(steps) + 1))
     # ... and a flight log in the NanoBench layout, as `tornado calibrate` reads real flights
     import pandas as pd
 

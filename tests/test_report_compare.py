@@ -228,3 +228,33 @@ def test_a_law_alone_run_is_a_reference_and_wins_as_law():
     assert list(zip(table["agent_run"], table["baseline_run"], table["winner"], strict=True)) == [
         ("agent", "law: agent law alone", "agent"), ("agent", "law2: agent law alone", "law")]
     assert comparison_table([law, worse]).empty  # two laws: no agent to compare
+
+
+def test_an_ablation_run_is_a_reference_named_by_its_change():
+    agent = run("eval", "agent", "agent", episodes(SEEDS, BASE - 1.0))
+    ablated = EvalRun(Path("no-turn"), "eval", "agent",
+                      {"SPL": ScenarioRun("SPL", Path("no-turn"), episodes(SEEDS, BASE), {})},
+                      name="no-turn", meta={"guidance_changes": {"residual_xy_turn_window_s": 0.0}})  # fmt: skip
+    assert ablated.is_ablation and ablated.is_reference and not agent.is_reference
+    assert ablated.label == "no-turn: agent with residual_xy_turn_window_s=0.0"
+    table = comparison_table([agent, ablated])
+    assert list(zip(table["agent_run"], table["baseline_run"], table["winner"], strict=True)) == [
+        ("agent", "no-turn: agent with residual_xy_turn_window_s=0.0", "agent")]  # the change costs precision
+
+
+def test_eval_guidance_changes_the_law_and_is_recorded(tmp_path):
+    out = tmp_path / "ablation"
+    res = CliRunner().invoke(app, ["eval", "--scenario", "spl", "--episodes", "2", "--seed", "3", "--guidance",
+                                   "residual_xy_turn_window_s=0", "--guidance", "settle_speed_mps=null",
+                                   "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["guidance_changes"] == {"residual_xy_turn_window_s": 0.0, "settle_speed_mps": None}
+    flown = meta["controller_config"]["guidance"]
+    assert flown["residual_xy_turn_window_s"] == 0.0 and flown["settle_speed_mps"] is None
+    for bad, says in ((["--guidance", "nope=1"], "--guidance nope: not a guidance field"),
+                      (["--guidance", "lookahead_s=-1"], "--guidance lookahead_s:"),
+                      (["--guidance", "lookahead_s"], "write FIELD=VALUE"),
+                      (["--guidance", "lookahead_s=fast"], "is not a number or null")):  # fmt: skip
+        res = CliRunner().invoke(app, ["eval", "--scenario", "spl", "--episodes", "1", *bad])
+        assert res.exit_code == 2 and says in res.output, res.output

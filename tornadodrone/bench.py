@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -118,12 +119,22 @@ def vecenv_rate(n_envs: int, steps: int, repeats: int = 5) -> float:
     return _median_rate(run, n_envs * steps, repeats)
 
 
-def run_all(quick: bool = False) -> list[BenchResult]:
-    """The issue's figures: numpy world at N = 1, 64, 1024, 4096; PyBullet at N = 1; VecEnv."""
+def run_all(quick: bool = False, on_progress: Callable[[int, int, str], None] | None = None) -> list[BenchResult]:
+    """The issue's figures: numpy world at N = 1, 64, 1024, 4096; PyBullet at N = 1; VecEnv.
+
+    ``on_progress(done, total, what)`` is called after each of the 13 measurements.
+    """
     from tornadodrone.env.bullet import BulletWorld
 
     scale = 0.2 if quick else 1.0
     results = []
+    done, total = [0], 13
+
+    def step(what: str) -> None:
+        done[0] += 1
+        if on_progress is not None:
+            on_progress(done[0], total, what)
+
     policy = f"policy drone-steps/s ({BENCH_CFG.policy_hz} Hz, {BENCH_SUBSTEPS} substeps)"
     for controller in ("dsl", "crazyflie-pid"):
         cfg = bench_cfg(controller)
@@ -135,15 +146,19 @@ def run_all(quick: bool = False) -> list[BenchResult]:
             rate = world_rate(n, steps, controller=controller)
             results.append(BenchResult(name, n, rate, f"physics drone-steps/s ({cfg.physics_hz} Hz)"))
             results.append(BenchResult(name, n, rate / ratio, unit))
+            step(f"{name}, N = {n}")
     real = realism_rates(4096, max(2, int(6 * scale)))
     unit = "policy drone-steps/s (crazyflie-pid, 30 Hz over 1000 Hz)"
     results.append(BenchResult("realism ideal", 4096, real["ideal"], unit))
     results.append(BenchResult("realism calibrated", 4096, real["calibrated"], unit))
     results.append(BenchResult("realism calibrated/ideal", 4096, real["ratio"], "ratio (same run)"))
+    step("realism ideal and calibrated")
     rate = world_rate(1, max(2, int(60 * scale)), 3, BulletWorld)
     results.append(BenchResult("pybullet world + PID", 1, rate, "physics drone-steps/s"))
     results.append(BenchResult("pybullet world + PID", 1, rate / BENCH_SUBSTEPS, policy))
+    step("pybullet world")
     for n in (1, 32, 1024):
         rate = vecenv_rate(n, max(2, int(20000 * scale) // n))
         results.append(BenchResult("VecEnv (obs+reward)", n, rate, "env-steps/s"))
+        step(f"VecEnv, N = {n}")
     return results

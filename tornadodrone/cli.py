@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import logging
+import math
 import os
 import sys
 import time
@@ -253,10 +254,15 @@ def _check_sweep(data: dict, path: Path, resolved: Path | None) -> None:
 @app.command()
 def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke run.")] = False) -> None:
     """Measure world throughput (drone-physics-steps/s, PID in the loop) and VecEnv env-steps/s."""
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
+
     from tornadodrone.bench import run_all
 
-    with _status("benchmarking (numba compiles on first use)..."):
-        results = run_all(quick=quick)
+    columns = (TextColumn("bench"), BarColumn(), TextColumn("{task.completed}/{task.total} {task.fields[info]}"),
+               TimeElapsedColumn())  # fmt: skip
+    with make_progress(console, *columns, quiet=_QUIET["on"], transient=True) as bar:
+        task = bar.add_task("bench", total=13, info="numba compiles on first use", unit="figures")
+        results = run_all(quick=quick, on_progress=lambda d, t, w: bar.update(task, total=t, completed=d, info=w))
     table = Table(title="TornadoDrone throughput (medians)")
     for col in ("what", "N", "rate", "unit"):
         table.add_column(col, justify="right" if col in ("N", "rate") else "left")
@@ -453,11 +459,17 @@ def evaluate(
         bool, typer.Option(help="Fly the agent's guidance law alone, its network's residual zeroed (residual agents).")
     ] = False,
     seeds: EvalSeedsOpt = 1,
+    guidance: Annotated[
+        list[str] | None,
+        typer.Option(help="FIELD=VALUE: fly the agent's network on its guidance law with this field changed (an "
+                     "ablation; repeat for several; null or a field's default switches a gate off).")
+    ] = None,
 ) -> None:
     """Evaluate a trained policy (default: the bundled agent); write a run folder and print the table.
 
     With --zero-residual the same episodes fly the law alone, so `tornado report` of the two runs
-    shows what the network adds.
+    shows what the network adds; with --guidance they fly a changed law (an ablation), which the
+    report compares with the unchanged agent.
     """
     _check_workers(workers, physics)
     from tornadodrone.policy import BUNDLED_POLICY, Agent, PolicyError
@@ -469,6 +481,9 @@ def evaluate(
     make_world = _world_factory(physics, gui)
     try:
         agent = Agent.load(policy)
+        changes = _guidance_changes(guidance or [])
+        if changes:
+            agent = agent.with_guidance(changes)
         if zero_residual:
             agent = agent.law_only()
         # fit refuses a scenario the agent cannot fly
@@ -477,9 +492,30 @@ def evaluate(
         _fail(str(exc))
     _run_and_print(
         "eval", profiles, lambda prof: (lambda n, dt: agent),
-        out, episodes, seed, {"policy": str(policy), "physics": physics, "zero_residual": zero_residual}, make_world,
-        force, workers, seeds,
+        out, episodes, seed, {"policy": str(policy), "physics": physics, "zero_residual": zero_residual,
+                              "guidance_changes": changes}, make_world, force, workers, seeds,
     )  # fmt: skip
+
+
+def _guidance_changes(items: list[str]) -> dict[str, object]:
+    """``["field=value", ...]`` -> ``{field: value}``: a number, or ``null`` (unset); exit 2 if malformed."""
+    changes: dict[str, object] = {}
+    for item in items:
+        field, eq, text = item.partition("=")
+        field, text = field.strip(), text.strip()
+        if not eq or not field:
+            _fail(f"--guidance {item!r}: write FIELD=VALUE (e.g. residual_xy_turn_window_s=0)")
+        if text.lower() in ("null", "none"):
+            changes[field] = None
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            _fail(f"--guidance {field}: {text!r} is not a number or null")
+        if not math.isfinite(value):
+            _fail(f"--guidance {field}: {text!r} is not a finite number")
+        changes[field] = value
+    return changes
 
 
 @app.command()
@@ -587,10 +623,16 @@ def report(
         prepare_output_folder(out, force, owned=owned)
         console.print(f"report: {build_sweep_report(runs[0], out)}")
         return
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
+
+    columns = (TextColumn("report"), BarColumn(), TextColumn("{task.completed}/{task.total} {task.fields[info]}"),
+               TimeElapsedColumn())  # fmt: skip
     try:
-        with _status("writing tables and figures..."):
+        with make_progress(console, *columns, quiet=_QUIET["on"], transient=True) as bar:
+            task = bar.add_task("report", total=None, info="reading runs", unit="items")
             path = build_report(runs, out, tuple(f.strip() for f in format.split(",") if f.strip()),
-                                lambda: prepare_output_folder(out, force, owned=owned))  # fmt: skip
+                                lambda: prepare_output_folder(out, force, owned=owned),
+                                lambda d, t, w: bar.update(task, total=t, completed=d, info=w))  # fmt: skip
     except BadInputError as exc:  # ReportError, RunFolderError, ProfileError
         _fail(str(exc))
     console.print(f"report: {path}")
@@ -610,9 +652,15 @@ def replay(
 
     if not 0 < fps <= 1000:  # also NaN and inf
         _fail(f"--fps: must be in (0, 1000], got {fps}")
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
+
+    columns = (TextColumn("replay"), BarColumn(), TextColumn("{task.completed}/{task.total} frames"),
+               TimeElapsedColumn())  # fmt: skip
     try:
-        with _status("drawing frames..."):
-            path = write_replay(run, scenario, episode, out, fps=fps)
+        with make_progress(console, *columns, quiet=_QUIET["on"], transient=True) as bar:
+            task = bar.add_task("replay", total=None, unit="frames")
+            path = write_replay(run, scenario, episode, out, fps=fps,
+                                on_frame=lambda d, t: bar.update(task, total=t, completed=d))  # fmt: skip
     except (ReportError, ProfileError) as exc:
         _fail(str(exc))
     console.print(f"replay: {path}")

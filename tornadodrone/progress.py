@@ -50,7 +50,8 @@ class PlainProgress(AbstractContextManager):
         info = task["fields"].get("info", "")
         done = task["completed"] >= (task["total"] or 0)
         wall = time.perf_counter() - task["t0"]
-        text = f"{task['description']}: {task['completed']:,.0f}/{task['total']:,.0f} steps" + (" done" if done else "")
+        unit = task["fields"].get("unit", "steps")
+        text = f"{task['description']}: {task['completed']:,.0f}/{task['total']:,.0f} {unit}{' done' if done else ''}"
         print(f"{text}  {info}  ({wall:.1f} s)".replace("    ", "  "), file=self.stream or sys.stderr, flush=True)
 
 

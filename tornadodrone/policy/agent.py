@@ -163,6 +163,30 @@ class Agent:
         law.zero_residual = True
         return law
 
+    def with_guidance(self, changes: dict[str, object]) -> Agent:
+        """This agent flying its trained network on a changed guidance law (an ablation).
+
+        ``changes`` maps :class:`~tornadodrone.profiles.GuidanceConfig` fields to values; a field
+        set to its default switches that gate or term off. Raises :class:`PolicyError` naming the
+        field for an unknown field, a bad value, or an ``offset`` agent.
+        """
+        if self.action_mode != "residual":
+            raise PolicyError(f"{self.source}: an offset-mode actor has no guidance law to change")
+        unknown = sorted(set(changes) - set(GuidanceConfig.model_fields))
+        if unknown:
+            raise PolicyError(f"--guidance {unknown[0]}: not a guidance field (known: "
+                              f"{', '.join(GuidanceConfig.model_fields)})")  # fmt: skip
+        try:
+            guidance = GuidanceConfig.model_validate({**self.guidance.model_dump(), **changes})
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            where = ".".join(str(x) for x in err["loc"]) or ", ".join(changes)
+            raise PolicyError(f"--guidance {where}: {err['msg']}") from None
+        changed = Agent(self.actor, self.source, self.action_scale_m, self.policy_hz, self.observation,
+                        self.observation_layout, self.action_mode, guidance)  # fmt: skip
+        changed.zero_residual = self.zero_residual
+        return changed
+
     # ------------------------------------------------------------------ scenario contract
     def check(self, profile: Profile) -> None:
         """Refuse a scenario this agent was not trained for (policy rate, observation layout or size)."""

@@ -87,7 +87,7 @@ def _same_episode(sc: ScenarioRun, seed: int) -> int | None:
     return int(hits[0]) if len(hits) else None
 
 
-def _animations(evals: list[EvalRun], out_dir: Path) -> list[str]:
+def _animations(evals: list[EvalRun], out_dir: Path, step: Callable[[str], None]) -> list[str]:
     """One short GIF per scenario: the episode the trajectory figure shows, flown by every run that has it.
 
     The first run with the scenario picks the episode; the others fly the same episode seed, side
@@ -112,15 +112,18 @@ def _animations(evals: list[EvalRun], out_dir: Path) -> list[str]:
                                               size_px=REPORT_GIF_PX)  # fmt: skip
             who = ", ".join(label for label, _, _ in panels)
             md.append(f"![{name} episode seed {seed} ({who})](animations/{path.name})")
+            step(f"animation {name}")
     return [*md, ""]
 
 
 def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] = ("md", "csv"),
-                 prepare: Callable[[], object] | None = None) -> Path:  # fmt: skip
+                 prepare: Callable[[], object] | None = None,
+                 on_progress: Callable[[int, int, str], None] | None = None) -> Path:  # fmt: skip
     """Write every table and figure for ``run_dirs`` into ``out_dir``; return the path of report.md.
 
     ``prepare`` (the CLI's output-folder check) runs once every run folder has been read and
-    validated, so a bad run is refused before anything is created or cleared.
+    validated, so a bad run is refused before anything is created or cleared. ``on_progress``
+    is called with ``(done, total, what)`` after each table, animation and figure.
     """
     bad = set(formats) - {"md", "csv"}
     if bad or not formats:
@@ -144,6 +147,16 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
             sc.traces()
     if prepare is not None:
         prepare()
+    scenarios = {name for r in evals for name in r.scenarios}
+    total = (len(TABLES) + len(scenarios) + 1 + sum(2 * len(r.scenarios) + 1 for r in evals) + len(trains) + 1
+             if evals else len(trains) + 1)  # fmt: skip
+    done = [0]
+
+    def step(what: str) -> None:
+        done[0] += 1
+        if on_progress is not None:
+            on_progress(min(done[0], total), total, what)
+
     out_dir.mkdir(parents=True, exist_ok=True)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
@@ -152,6 +165,7 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
     md += [f"- `{train_names[id(r)]}`: training run" for r in trains]
     md += ["", f"Reference columns: {paper.NOTE}.", ""]
     for table in TABLES if evals else []:
+        step(f"table {table.stem}")
         if table.applies is not None and not table.applies(evals):
             continue
         df = table.make(evals)
@@ -170,28 +184,33 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
             tables.tidy_results(evals).to_csv(out_dir / "results.csv", index=False)
         md += ["All numbers in long format (run, scenario, metric, value, ci_low, ci_high): `results.csv`.", ""]
     if evals:
-        md += _animations(evals, out_dir)
+        md += _animations(evals, out_dir, step)
     md += ["## Figures", ""]
     if evals:
         p = figures.offsets_figure(evals, fig_dir / "offsets.png")
         md.append(f"![touchdown offsets of every run](figures/{p.name})")
+        step("offsets figure")
     for run in evals:
         for name, sc in run.scenarios.items():
             slug = f"{_slug(run.name)}_{name.lower()}"
             for kind, make in (("trajectory", figures.trajectory_figure), ("velocity", figures.velocity_figure)):
                 p = make(sc, fig_dir / f"{kind}_{slug}.png", run.label)
                 md.append(f"![{name} {kind} ({run.label})](figures/{p.name})")
+                step(f"{kind} figure {run.name} {name}")
         p = figures.wind_recognition_figure(run, fig_dir / f"wind_recognition_{_slug(run.name)}.png")
         md.append(f"![wind recognition ({run.label})](figures/{p.name})")
+        step(f"wind figure {run.name}")
     for run in trains:
         p = figures.training_figure(run, fig_dir / f"training_{_slug(train_names[id(run)])}.png",
                                     train_names[id(run)])  # fmt: skip
         md.append(f"![training ({train_names[id(run)]})](figures/{p.name})")
+        step(f"training figure {train_names[id(run)]}")
     cfg_source = trains[0].folder if trains else next(iter(evals[0].scenarios.values())).folder if evals else None
     cfg = load_profile(cfg_source / "profile.yaml").env if cfg_source else None
     if cfg is not None:
         p = figures.reward_figure(cfg, fig_dir / "reward.png")
         md.append(f"![reward function](figures/{p.name})")
+    step("reward figure")
     report = out_dir / "report.md"
     with writing(report):
         report.write_text("\n".join(md) + "\n")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -62,18 +63,27 @@ def episode_frames(sc: ScenarioRun, episode: int, fps: float, max_frames: int | 
     return frames
 
 
-def _draw(frames: list[SceneFrame], limits_m: np.ndarray, title: str, size_px: tuple[int, int]) -> list[np.ndarray]:
+def _draw(frames: list[SceneFrame], limits_m: np.ndarray, title: str, size_px: tuple[int, int],
+          on_frame: Callable[[int, int], None] | None = None) -> list[np.ndarray]:  # fmt: skip
     renderer = SceneRenderer(limits_m, size_px=size_px, title=title)
-    images = [renderer.rgb(f) for f in frames]
+    images = []
+    for k, f in enumerate(frames):
+        images.append(renderer.rgb(f))
+        if on_frame is not None:
+            on_frame(k + 1, len(frames))
     renderer.close()
     return images
 
 
 def write_animation(frames: list[SceneFrame], out: Path, limits_m: np.ndarray, title: str, fps: float,
-                    size_px: tuple[int, int] = (480, 480)) -> Path:  # fmt: skip
-    """Draw ``frames`` and write them to ``out`` (.gif with Pillow, .mp4 with ffmpeg) playing at ``fps``."""
+                    size_px: tuple[int, int] = (480, 480),
+                    on_frame: Callable[[int, int], None] | None = None) -> Path:  # fmt: skip
+    """Draw ``frames`` and write them to ``out`` (.gif with Pillow, .mp4 with ffmpeg) playing at ``fps``.
+
+    ``on_frame(done, total)`` is called after each frame is drawn (progress bars).
+    """
     _check_suffix(out)
-    return _write_images(_draw(frames, limits_m, title, size_px), out, fps)
+    return _write_images(_draw(frames, limits_m, title, size_px, on_frame), out, fps)
 
 
 def _check_suffix(out: Path) -> None:
@@ -111,7 +121,8 @@ def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
 
 
 def replay_scenario(sc: ScenarioRun, episode: int, out: Path, fps: float = 10.0, max_frames: int | None = None,
-                    play_fps: float | None = None, size_px: tuple[int, int] = (480, 480)) -> Path:  # fmt: skip
+                    play_fps: float | None = None, size_px: tuple[int, int] = (480, 480),
+                    on_frame: Callable[[int, int], None] | None = None) -> Path:  # fmt: skip
     """Write episode ``episode`` of a loaded scenario run to ``out`` (see :func:`replay`)."""
     frames = episode_frames(sc, episode, fps, max_frames)
     if not frames:
@@ -121,7 +132,7 @@ def replay_scenario(sc: ScenarioRun, episode: int, out: Path, fps: float = 10.0,
     if play_fps is None:  # real time
         gaps = np.diff([f.t_s for f in frames])
         play_fps = 1.0 / float(np.median(gaps)) if len(gaps) and np.median(gaps) > 0 else fps
-    return write_animation(frames, Path(out), scene_limits(points), title, play_fps, size_px)
+    return write_animation(frames, Path(out), scene_limits(points), title, play_fps, size_px, on_frame)
 
 
 def episode_title(sc: ScenarioRun, episode: int, run_label: str = "") -> str:
@@ -159,7 +170,7 @@ def replay_side_by_side(panels: list[tuple[str, ScenarioRun, int]], out: Path, f
 
 def replay(run_dir: Path, scenario: str, episode: int, out: Path | None = None, fps: float = 10.0,
            max_frames: int | None = None, play_fps: float | None = None, size_px: tuple[int, int] = (480, 480),
-           ) -> Path:  # fmt: skip
+           on_frame: Callable[[int, int], None] | None = None) -> Path:  # fmt: skip
     """Write episode ``episode`` of ``scenario`` in run folder ``run_dir`` as an animation; return its path.
 
     Args:
@@ -167,10 +178,11 @@ def replay(run_dir: Path, scenario: str, episode: int, out: Path | None = None, 
         fps: frames per simulated second.
         max_frames: cap on the number of frames (a longer episode is thinned).
         play_fps: playback rate; default real time (1 / the simulated time between frames).
+        on_frame: called with ``(done, total)`` after each frame is drawn.
     """
     run = load_run(Path(run_dir))
     if not isinstance(run, EvalRun):
         raise ReportError(f"{run_dir}: a training run has no episode traces (use an eval, baseline or fly run)")
     sc = find_scenario(run, scenario)
     out = Path(out) if out else Path(run_dir) / f"replay_{sc.name.lower()}_ep{episode}.gif"
-    return replay_scenario(sc, episode, out, fps, max_frames, play_fps, size_px)
+    return replay_scenario(sc, episode, out, fps, max_frames, play_fps, size_px, on_frame)

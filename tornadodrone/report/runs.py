@@ -43,12 +43,25 @@ class EvalRun:
         return self.kind == "eval" and self.meta.get("zero_residual") is True
 
     @property
+    def is_ablation(self) -> bool:
+        """An eval run of an agent on a changed guidance law (``tornado eval --guidance FIELD=VALUE``)."""
+        return self.kind == "eval" and bool(self.meta.get("guidance_changes"))
+
+    @property
+    def is_reference(self) -> bool:
+        """A run an agent is compared with: a baseline, a law alone, or an ablation."""
+        return self.kind == "baseline" or self.is_law or self.is_ablation
+
+    @property
     def label(self) -> str:
         """How tables and figures name the run: its name, plus ``: controller`` when the name is not the controller.
 
         A law-alone run says so (``law: agent law alone``). Unique among the runs of a report because the names are.
         """
         controller = f"{self.controller} law alone" if self.is_law else self.controller
+        if self.is_ablation:
+            changes = ", ".join(f"{k}={v}" for k, v in self.meta["guidance_changes"].items())
+            controller = f"{controller} with {changes}"
         return self.name if self.name == controller else f"{self.name}: {controller}"
 
 

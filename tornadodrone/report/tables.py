@@ -269,9 +269,8 @@ def compare_episodes(agent: pd.DataFrame, baseline: pd.DataFrame) -> dict:
 
 
 def _agents_and_references(runs: list[EvalRun]) -> tuple[list[EvalRun], list[EvalRun]]:
-    """The agent runs, and what they are compared with: baseline runs and law-alone runs."""
-    agents = [r for r in runs if r.kind == "eval" and not r.is_law]
-    return agents, [r for r in runs if r.kind == "baseline" or r.is_law]
+    """The agent runs, and what they are compared with: baseline, law-alone and ablation runs."""
+    return [r for r in runs if r.kind == "eval" and not r.is_reference], [r for r in runs if r.is_reference]
 
 
 def has_comparison(runs: list[EvalRun]) -> bool:
@@ -295,9 +294,10 @@ def comparison_table(runs: list[EvalRun]) -> pd.DataFrame:
             for b in references:
                 if name in a.scenarios and name in b.scenarios:
                     row = compare_episodes(a.scenarios[name].episodes, b.scenarios[name].episodes)
-                    if b.is_law:  # "what the network adds": the law is the other side
-                        row = {**row, "winner": row["winner"].replace("baseline", "law"),
-                               "success_winner": row["success_winner"].replace("baseline", "law")}  # fmt: skip
+                    other = "law" if b.is_law else "ablation" if b.is_ablation else None
+                    if other:  # "what the network adds" / "what the change costs": name the other side
+                        row = {**row, "winner": row["winner"].replace("baseline", other),
+                               "success_winner": row["success_winner"].replace("baseline", other)}  # fmt: skip
                     rows.append({"scenario": name, "agent_run": a.label, "baseline_run": b.label, **row})
     return pd.DataFrame(rows, columns=COMPARISON_COLUMNS)
 
