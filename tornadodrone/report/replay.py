@@ -83,6 +83,7 @@ def write_animation(frames: list[SceneFrame], out: Path, limits_m: np.ndarray, t
     ``on_frame(done, total)`` is called after each frame is drawn (progress bars).
     """
     _check_suffix(out)
+    _check_writable(out)
     return _write_images(_draw(frames, limits_m, title, size_px, on_frame), out, fps)
 
 
@@ -95,6 +96,19 @@ def _check_suffix(out: Path) -> None:
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
             raise ReportError(f"{out}: MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); or a .gif") from None
+
+
+def _check_writable(out: Path) -> None:
+    """Raise, before any frame is drawn, the ``OSError`` writing ``out`` would raise; leave nothing new behind.
+
+    Its folder a file, a name too long, no access: refused at once, not after a minute of drawing.
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    existed = out.exists()
+    with writing(out), open(out, "ab"):
+        pass
+    if not existed:
+        out.unlink()
 
 
 def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
@@ -153,6 +167,7 @@ def replay_side_by_side(panels: list[tuple[str, ScenarioRun, int]], out: Path, f
     ``size_px``; an episode that ends sooner holds its last frame while the others go on.
     """
     _check_suffix(Path(out))
+    _check_writable(Path(out))
     sets = [episode_frames(sc, ep, fps, max_frames) for _, sc, ep in panels]
     if not all(sets):
         raise ReportError(f"{out}: an episode has no traced steps")
