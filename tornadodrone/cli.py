@@ -15,7 +15,7 @@ import math
 import os
 import sys
 import time
-from contextlib import nullcontext
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Annotated, get_args
 
@@ -197,6 +197,21 @@ def _check_environment() -> None:
             _fail(f"NUMBA_NUM_THREADS={raw!r}: give a whole number of threads, at least 1 (or unset it)")
 
 
+@contextmanager
+def _counted(name: str, unit: str, first: str = ""):
+    """A transient bar ``NAME done/total UNIT what`` (plain lines off a terminal; nothing with --quiet).
+
+    Yields ``update(done, total, what="")``, the callback a long step reports through.
+    """
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
+
+    count = TextColumn(f"{{task.completed}}/{{task.total}} {unit} {{task.fields[info]}}")
+    with make_progress(console, TextColumn(name), BarColumn(), count, TimeElapsedColumn(), quiet=_QUIET["on"],
+                       transient=True) as bar:  # fmt: skip
+        task = bar.add_task(name, total=None, info=first, unit=unit)
+        yield lambda done, total, what="": bar.update(task, total=total, completed=done, info=what)
+
+
 def _status(message: str):
     return nullcontext() if _QUIET["on"] or not console.is_terminal else console.status(message)
 
@@ -254,15 +269,10 @@ def _check_sweep(data: dict, path: Path, resolved: Path | None) -> None:
 @app.command()
 def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke run.")] = False) -> None:
     """Measure world throughput (drone-physics-steps/s, PID in the loop) and VecEnv env-steps/s."""
-    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
-
     from tornadodrone.bench import run_all
 
-    columns = (TextColumn("bench"), BarColumn(), TextColumn("{task.completed}/{task.total} {task.fields[info]}"),
-               TimeElapsedColumn())  # fmt: skip
-    with make_progress(console, *columns, quiet=_QUIET["on"], transient=True) as bar:
-        task = bar.add_task("bench", total=13, info="numba compiles on first use", unit="figures")
-        results = run_all(quick=quick, on_progress=lambda d, t, w: bar.update(task, total=t, completed=d, info=w))
+    with _counted("bench", "figures", "numba compiles on first use") as update:
+        results = run_all(quick=quick, on_progress=update)
     table = Table(title="TornadoDrone throughput (medians)")
     for col in ("what", "N", "rate", "unit"):
         table.add_column(col, justify="right" if col in ("N", "rate") else "left")
@@ -623,16 +633,10 @@ def report(
         prepare_output_folder(out, force, owned=owned)
         console.print(f"report: {build_sweep_report(runs[0], out)}")
         return
-    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
-
-    columns = (TextColumn("report"), BarColumn(), TextColumn("{task.completed}/{task.total} {task.fields[info]}"),
-               TimeElapsedColumn())  # fmt: skip
     try:
-        with make_progress(console, *columns, quiet=_QUIET["on"], transient=True) as bar:
-            task = bar.add_task("report", total=None, info="reading runs", unit="items")
+        with _counted("report", "items", "reading runs") as update:
             path = build_report(runs, out, tuple(f.strip() for f in format.split(",") if f.strip()),
-                                lambda: prepare_output_folder(out, force, owned=owned),
-                                lambda d, t, w: bar.update(task, total=t, completed=d, info=w))  # fmt: skip
+                                lambda: prepare_output_folder(out, force, owned=owned), update)  # fmt: skip
     except BadInputError as exc:  # ReportError, RunFolderError, ProfileError
         _fail(str(exc))
     console.print(f"report: {path}")
@@ -652,15 +656,9 @@ def replay(
 
     if not 0 < fps <= 1000:  # also NaN and inf
         _fail(f"--fps: must be in (0, 1000], got {fps}")
-    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
-
-    columns = (TextColumn("replay"), BarColumn(), TextColumn("{task.completed}/{task.total} frames"),
-               TimeElapsedColumn())  # fmt: skip
     try:
-        with make_progress(console, *columns, quiet=_QUIET["on"], transient=True) as bar:
-            task = bar.add_task("replay", total=None, unit="frames")
-            path = write_replay(run, scenario, episode, out, fps=fps,
-                                on_frame=lambda d, t: bar.update(task, total=t, completed=d))  # fmt: skip
+        with _counted("replay", "frames") as update:
+            path = write_replay(run, scenario, episode, out, fps=fps, on_frame=update)
     except (ReportError, ProfileError) as exc:
         _fail(str(exc))
     console.print(f"replay: {path}")

@@ -241,7 +241,8 @@ class CrazyflieEmulator:
         self.state_path = Path(state_path) if state_path is not None else None
         eeprom, stored = self._load_state()
         self.memories = fm.build_memories(decks, eeprom)
-        self.traj_memory = next(m for m in self.memories if m.type_id == fm.MEM_TYPE_TRAJ).data
+        self.traj_memory = fm.memory_of(self.memories, fm.MEM_TYPE_TRAJ).data
+        self.eeprom = fm.memory_of(self.memories, fm.MEM_TYPE_EEPROM).data
         self.last_setpoint_s = 0.0
         self.last_rx_s = 0.0
         self.link_lost = False
@@ -270,7 +271,7 @@ class CrazyflieEmulator:
         self._stop = threading.Event()
         self._t0 = time.monotonic()
         self._last_ping_s = 0.0
-        self._waiting: deque[tuple[float, bytes, tuple[str, int]]] = deque()  # (arrival [s], datagram, peer)
+        self._waiting: deque[tuple[float, crtp.Packet, tuple[str, int]]] = deque()  # (arrival [s], packet, peer)
         self._probed_s = -1.0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         _grow_receive_buffer(self.sock)
@@ -355,11 +356,10 @@ class CrazyflieEmulator:
     def _save_state(self) -> None:
         if self.state_path is None:
             return
-        eeprom = next(m for m in self.memories if m.type_id == fm.MEM_TYPE_EEPROM).data
         names = {f"{toc.PARAM_TOC[i].group}.{toc.PARAM_TOC[i].name}": v for i, v in self.stored.items()}
         tmp = self.state_path.with_name(self.state_path.name + ".tmp")
         try:
-            tmp.write_text(json.dumps({"eeprom": eeprom.hex(), "stored_params": names}, indent=1))
+            tmp.write_text(json.dumps({"eeprom": self.eeprom.hex(), "stored_params": names}, indent=1))
             os.replace(tmp, self.state_path)
         except OSError as exc:  # the write still holds until the emulator stops; a restart will not see it
             self._print(f"SYS: cannot save the state to {self.state_path} ({exc.strerror or exc})")
@@ -463,19 +463,18 @@ class CrazyflieEmulator:
             return
         if self.faults.drop_prob and self._rng.random() < self.faults.drop_prob:
             return
+        pk = crtp.parse(data)
         with self.changed:
-            if crtp.parse(data) is None:
+            if pk is None:
                 self.counters.garbage += 1
                 return
             if self.peer != peer and not self._claim(peer):
-                self._wait_for_link(data, peer)
+                self._wait_for_link(pk, peer)
                 return
-            self._accept(data)
+            self._accept(pk)
 
-    def _accept(self, data: bytes) -> None:
-        """Handle one datagram of the active client."""
-        pk = crtp.parse(data)
-        assert pk is not None  # _datagram drops what does not parse
+    def _accept(self, pk: crtp.Packet) -> None:
+        """Handle one packet of the active client."""
         self.counters.packets += 1
         self.last_rx_s = self.now()
         try:
@@ -487,8 +486,8 @@ class CrazyflieEmulator:
                 self.counters.garbage += 1
         self.changed.notify_all()
 
-    def _wait_for_link(self, data: bytes, peer: tuple[str, int]) -> None:
-        """A newcomer's datagram waits while the link is held, and the holder is asked whether it is still there.
+    def _wait_for_link(self, pk: crtp.Packet, peer: tuple[str, int]) -> None:
+        """A newcomer's packet waits while the link is held, and the holder is asked whether it is still there.
 
         A client that has just closed its port is found out by the probe (the kernel answers it
         with port-unreachable), so a program that reconnects at once loses nothing; a live holder
@@ -497,7 +496,7 @@ class CrazyflieEmulator:
         if len(self._waiting) >= NEWCOMER_QUEUE:
             self.counters.foreign += 1
             return
-        self._waiting.append((self.now(), data, peer))
+        self._waiting.append((self.now(), pk, peer))
         if self.peer is not None and self.now() - self._probed_s > PING_PERIOD_S / 10:
             self._probed_s = self.now()
             try:
@@ -506,7 +505,7 @@ class CrazyflieEmulator:
                 self._client_unreachable()
 
     def _serve_waiting(self) -> None:
-        """Give the link to the first waiting newcomer once it is free, and replay its datagrams in order."""
+        """Give the link to the first waiting newcomer once it is free, and replay its packets in order."""
         now = self.now()
         while self._waiting and now - self._waiting[0][0] > NEWCOMER_WAIT_S:
             self._waiting.popleft()
@@ -516,10 +515,10 @@ class CrazyflieEmulator:
         newcomer = self._waiting[0][2]
         if not self._claim(newcomer):
             return
-        mine = [d for _, d, p in self._waiting if p == newcomer]
+        mine = [pk for _, pk, p in self._waiting if p == newcomer]
         self._waiting = deque(w for w in self._waiting if w[2] != newcomer)
-        for data in mine:
-            self._accept(data)
+        for pk in mine:
+            self._accept(pk)
 
     def _claim(self, peer: tuple[str, int]) -> bool:
         """``peer`` becomes the active client if the link is free (or silent with the motors off)."""
@@ -1077,10 +1076,10 @@ class CrazyflieEmulator:
         w.target_yaw[0] = yaw + math.remainder(self.target_yaw_rad - yaw, 2 * math.pi)
         vel_before = w.vel[0].copy()
         w.step(self.target[None, :])
-        self._acc_world = (w.vel[0] - vel_before) * EMULATOR_HZ
         if before is not None:  # motors off on the floor: the drone stays where it lies
             w.pos[0], w.quat[0] = before
             w.vel[0], w.omega[0] = 0.0, 0.0
+        self._acc_world = (w.vel[0] - vel_before) * EMULATOR_HZ
         if not (np.isfinite(w.pos).all() and np.isfinite(w.vel).all() and np.isfinite(w.quat).all()):
             self.counters.resets += 1
             self._cut("state reset")

@@ -129,6 +129,11 @@ def deck_memory(decks: tuple[str, ...]) -> DeckMemory:
                       windows=windows)  # fmt: skip
 
 
+def memory_of(memories: list[Memory], type_id: int) -> Memory:
+    """The first memory of ``type_id`` (each list :func:`build_memories` makes has an EEPROM and a trajectory one)."""
+    return next(m for m in memories if m.type_id == type_id)
+
+
 def build_memories(decks: tuple[str, ...], eeprom: bytearray | None = None) -> list[Memory]:
     """The memory list in the firmware's order: EEPROM, the decks' 1-wire memories, LED ring, trajectories, decks."""
     mems = [Memory(MEM_TYPE_EEPROM, eeprom if eeprom is not None else eeprom_image())]

@@ -158,10 +158,7 @@ class Agent:
         """
         if self.action_mode != "residual":
             raise PolicyError(f"{self.source}: an offset-mode actor has no guidance law to fly alone")
-        law = Agent(self.actor, self.source, self.action_scale_m, self.policy_hz, self.observation,
-                    self.observation_layout, self.action_mode, self.guidance)  # fmt: skip
-        law.zero_residual = True
-        return law
+        return self._copy(self.guidance, zero_residual=True)
 
     def with_guidance(self, changes: dict[str, object]) -> Agent:
         """This agent flying its trained network on a changed guidance law (an ablation).
@@ -182,10 +179,14 @@ class Agent:
             err = exc.errors()[0]
             where = ".".join(str(x) for x in err["loc"]) or ", ".join(changes)
             raise PolicyError(f"--guidance {where}: {err['msg']}") from None
-        changed = Agent(self.actor, self.source, self.action_scale_m, self.policy_hz, self.observation,
-                        self.observation_layout, self.action_mode, guidance)  # fmt: skip
-        changed.zero_residual = self.zero_residual
-        return changed
+        return self._copy(guidance, self.zero_residual)
+
+    def _copy(self, guidance: GuidanceConfig, zero_residual: bool) -> Agent:
+        """The same network flying ``guidance``, with a fresh turn-gate memory."""
+        agent = Agent(self.actor, self.source, self.action_scale_m, self.policy_hz, self.observation,
+                      self.observation_layout, self.action_mode, guidance)  # fmt: skip
+        agent.zero_residual = zero_residual
+        return agent
 
     # ------------------------------------------------------------------ scenario contract
     def check(self, profile: Profile) -> None:

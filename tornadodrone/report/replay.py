@@ -112,8 +112,7 @@ def _check_writable(out: Path) -> None:
 
 
 def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
-    """(H, W, 3) uint8 images as a GIF (Pillow) or an MP4 (ffmpeg) playing at ``fps``."""
-    out.parent.mkdir(parents=True, exist_ok=True)
+    """(H, W, 3) uint8 images as a GIF (Pillow) or an MP4 (ffmpeg) playing at ``fps``, after :func:`_check_writable`."""
     with writing(out):
         if out.suffix.lower() == ".gif":
             from PIL import Image  # Pillow, which matplotlib brings: no imageio needed for a GIF

@@ -274,7 +274,7 @@ def _agents_and_references(runs: list[EvalRun]) -> tuple[list[EvalRun], list[Eva
 
 
 def has_comparison(runs: list[EvalRun]) -> bool:
-    """True when the runs hold an agent run and a reference to compare it with (a baseline, or its law alone)."""
+    """True when the runs hold an agent run and a reference to compare it with (baseline, law alone, ablation)."""
     agents, references = _agents_and_references(runs)
     return bool(agents and references)
 
@@ -282,10 +282,11 @@ def has_comparison(runs: list[EvalRun]) -> bool:
 def comparison_table(runs: list[EvalRun]) -> pd.DataFrame:
     """Agent against each reference: one row per scenario both runs have and per (agent run, reference run) pair.
 
-    A reference is a baseline run or a law-alone run (``eval --zero-residual``); the ``baseline_*``
-    columns hold the reference, and a law-alone reference that wins is named ``law``, not
-    ``baseline``. Numbers, not text (see :func:`compare_episodes` for each column and its unit;
-    the columns are :data:`COMPARISON_COLUMNS`); :func:`comparison_display` makes the markdown.
+    A reference is a baseline run, a law-alone run (``eval --zero-residual``) or an ablation
+    (``eval --guidance``); the ``baseline_*`` columns hold the reference, and a law-alone or
+    ablation reference that wins is named ``law`` or ``ablation``, not ``baseline``. Numbers, not
+    text (see :func:`compare_episodes` for each column and its unit; the columns are
+    :data:`COMPARISON_COLUMNS`); :func:`comparison_display` makes the markdown.
     """
     agents, references = _agents_and_references(runs)
     rows = []
@@ -316,7 +317,7 @@ def _counts(a: int, b: int) -> str:
 def comparison_display(df: pd.DataFrame) -> pd.DataFrame:
     """The comparison table as text for markdown: each difference with its 95 % interval in brackets.
 
-    The other side is the ``reference``: a baseline run, or the agent's law alone.
+    The other side is the ``reference``: a baseline run, the agent's law alone, or an ablation.
     """
     rows = []
     for _, r in df.iterrows():
