@@ -98,3 +98,75 @@ def test_baseline_suite_sharded_on_ray_equals_run_suite(tmp_path):
 def test_workers_with_pybullet_is_refused_in_one_line():
     proc = tornado("baseline", "--scenario", "spl", "--episodes", "2", "--physics", "pybullet", "--workers", "2")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "--workers" in proc.stderr
+
+
+def _tagged(tag: str) -> dict[int, str]:
+    """``{pid: command line}`` of the processes whose environment holds ``TEST_TAG=tag``."""
+    from tornadodrone.sweep.reaper import PROC
+
+    found = {}
+    for entry in PROC.iterdir():
+        try:
+            if entry.name.isdigit() and f"TEST_TAG={tag}".encode() in (entry / "environ").read_bytes().split(b"\0"):
+                found[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+    return found
+
+
+def _running(pid: int) -> bool:
+    from tornadodrone.sweep.reaper import PROC
+
+    try:
+        return (PROC / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _wait_for(condition, what: str, deadline_s: float = RAY_DEADLINE_S):
+    """Poll ``condition()`` until it is truthy (a state to reach, not a time to wait); fail after the deadline."""
+    import time
+
+    end = time.monotonic() + deadline_s
+    while time.monotonic() < end:
+        if value := condition():
+            return value
+        time.sleep(0.2)
+    pytest.fail(f"never: {what}")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="the reaper finds Ray's processes in /proc")
+@pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM"])
+def test_ray_processes_end_with_a_killed_workers_command(tmp_path, how):
+    import signal
+
+    tag = f"{os.getpid()}-{how}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_ADDRESS": "", "TEST_TAG": tag}
+    args = ["baseline", "--scenario", "spl", "--episodes", "10000", "--workers", "2", "--out", str(tmp_path / "run")]
+    proc = subprocess.Popen([sys.executable, "-m", "tornadodrone.cli", *args], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    try:
+
+        def shard_running() -> bool:
+            assert proc.poll() is None, proc.stderr.read()[-2000:]  # it ended before any shard ran
+            return any("run_shard" in c for c in _tagged(tag).values())
+
+        _wait_for(shard_running, "Ray ran a shard")
+        tagged = _tagged(tag)
+        (reaper,) = [pid for pid, c in tagged.items() if "tornadodrone.sweep.reaper" in c]
+        ray_pids = set(tagged) - {proc.pid, reaper}
+        assert len(ray_pids) >= 4  # GCS server, raylet, agents, the two workers
+        os.kill(proc.pid, getattr(signal, how))  # the command alone, not its process group
+        _, stderr = proc.communicate(timeout=RAY_DEADLINE_S)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    if how == "SIGTERM":
+        lines = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
+        assert proc.returncode == 130 and lines == ["error: tornado baseline: interrupted"], stderr[-2000:]
+        assert "SIGTERM received" not in stderr  # not Ray's native stack dump
+    _wait_for(lambda: not _running(reaper), "the reaper finished")
+    # Once the reaper is done, nothing of the command's Ray is left (on its own, Ray's agents outlive a
+    # killed driver by about a minute).
+    assert not set(_tagged(tag)) & ray_pids

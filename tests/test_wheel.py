@@ -98,7 +98,7 @@ def test_readme_commands_run_from_an_empty_folder(installed, tmp_path):
         (["check", "scenarios/lmpl", "--resolved", "lmpl-resolved.yaml"], 0),
         (["eval", "--scenario", "spl", "--episodes", "2", "--out", "runs/eval"], 0),
         (["baseline", "--scenario", "spl", "--episodes", "2", "--out", "runs/baseline"], 0),
-        (["train", "--steps", "320", "--out", "runs/train"], 0),
+        (["train", "--steps", "320", "--eval-episodes", "4", "--out", "runs/train"], 0),
         (["fly", "--out", "runs/fly"], 0),
         (["replay", "runs/eval", "--scenario", "spl", "--episode", "1", "--out", "ep.gif"], 0),
         (["report", "runs/eval", "runs/baseline", "runs/train", "--out", "report"], 0),

@@ -106,6 +106,9 @@ class _Commands(TyperGroup):
             where = f"tornado {exc.ctx.info_name}: " if exc.ctx is not None else ""
             _error(f"{where}{' '.join(exc.format_message().split())} (see --help)")
             raise typer.Exit(ExitCode.BAD_INPUT) from None
+        except KeyboardInterrupt:  # Ctrl-C (and SIGTERM where Ray runs): one line; `finally` blocks ran
+            _error(f"tornado {ctx.invoked_subcommand or ''}: interrupted")
+            raise typer.Exit(ExitCode.INTERRUPTED) from None
         except BrokenPipeError:  # the reader of stdout went away (`tornado ... | head -1`)
             _stdout_failed()
             _error("stdout: the reader closed the pipe (Broken pipe)")
@@ -695,7 +698,6 @@ def fly(
     link lost, 6 mocap lost (landed), 7 geofence (landed; a start outside it: not armed), 8 tilt
     limit (motors stopped), 9 emergency stop, 130 interrupted (landed).
     """
-    from tornadodrone.link.flight import fly_profile
     from tornadodrone.policy import BUNDLED_POLICY, Agent, PolicyError
 
     if profile is None:  # `tornado fly --pad vicon` means a real flight with that mocap system
@@ -730,6 +732,8 @@ def fly(
     def on_event(t_s: float, what: str) -> None:  # one line per event, flushed: "agent takes over" = flying
         typer.echo(f"{t_s:7.2f} s  {what}")
         sys.stdout.flush()
+
+    from tornadodrone.link.flight import fly_profile  # cflib, pandas, the world: not for a bad profile
 
     try:  # bad input fails its checks before "flying": one line, nothing started, no run folder
         log = fly_profile(prof, agent, out, on_event=on_event,

@@ -32,7 +32,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import signal
 
 from tornadodrone.env.world import quat_to_rpy
 from tornadodrone.errors import BadInputError
@@ -322,6 +321,8 @@ def _jitter(t: np.ndarray, x: np.ndarray, y: np.ndarray, t0: float, t1: float) -
     """Rms [m] of x and y above :data:`JITTER_CUTOFF_HZ` between ``t0`` and ``t1``, and their xy combination."""
     if t1 - t0 < 2.0 * JITTER_EDGE_S + 1.0:
         return math.nan, math.nan, math.nan
+    from scipy import signal  # here, not at the top: it takes about a second to import, and flights never filter
+
     _, gx, gy = _grid(t, t0, t1, x, y)
     sos = signal.butter(2, JITTER_CUTOFF_HZ, btype="highpass", fs=1.0 / GRID_DT_S, output="sos")
     edge = int(round(JITTER_EDGE_S / GRID_DT_S))

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pandas as pd
-import scipy.stats
 
 WIND_THRESHOLD_N = 1e-4  # a step is "windy" when the wind force on the drone exceeds this
 SNAP_WINDOW_S = 0.5
@@ -16,6 +15,8 @@ def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float,
     """Wilson score interval of a success rate (scipy's ``binomtest``); NaN without episodes."""
     if n == 0:
         return (math.nan, math.nan)
+    import scipy.stats  # here: about 0.7 s to import, which a command refusing bad input should not pay
+
     ci = scipy.stats.binomtest(int(successes), int(n)).proportion_ci(confidence_level=level, method="wilson")
     return (float(ci.low), float(ci.high))
 
@@ -25,6 +26,8 @@ def pearson(a: np.ndarray, b: np.ndarray) -> float:
     a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
     if len(a) < 3 or np.ptp(a) < 1e-12 or np.ptp(b) < 1e-12:  # scipy warns and returns NaN; say it quietly
         return math.nan
+    import scipy.stats
+
     return float(scipy.stats.pearsonr(a, b).statistic)
 
 

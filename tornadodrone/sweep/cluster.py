@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
+import threading
 from types import ModuleType
 
 from tornadodrone.errors import BadInputError, MissingExtraError
+from tornadodrone.sweep.reaper import start_reaper
 
 # Ray's object store defaults to 30 % of RAM; our trials pass folders, not big objects.
 OBJECT_STORE_BYTES = 128 * 1024**2
@@ -59,12 +62,27 @@ def connect(address: str | None = None, num_cpus: int | None = None, needed_by: 
     kwargs = {"include_dashboard": False, "log_to_driver": True, "configure_logging": False}
     try:
         if address is None:
+            start_reaper()  # the local Ray ends with this process, even on SIGKILL
             ray.init(num_cpus=num_cpus, object_store_memory=OBJECT_STORE_BYTES, **kwargs)
+            _end_on_sigterm()
         else:
             ray.init(address=address, **kwargs)
     except (ConnectionError, ValueError, RuntimeError) as exc:
         raise BadInputError(f"--address {address}: cannot connect to Ray ({str(exc).splitlines()[0]})") from None
     return ray
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _end_on_sigterm() -> None:
+    """SIGTERM ends the command as Ctrl-C does (its ``finally`` blocks stop Ray), in one line, exit 130.
+
+    ``ray.init`` installs a handler of its own that prints a native stack trace and kills the process.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)
 
 
 def shutdown() -> None:
