@@ -12,7 +12,7 @@ PACKAGE = Path(tornadodrone.__file__).parent
 FLOORS = [
     {"cli", "bench", "__main__", "gym_envs", "progress"},
     {"policy", "evaluation", "ekf", "link", "report", "sweep", "calibration"},
-    {"env", "profiles", "errors", "runfolder", "outdir", "paths"},
+    {"env", "profiles", "errors", "runfolder", "outdir", "paths", "jsonfile"},
 ]
 FLOOR = {unit: k for k, units in enumerate(FLOORS) for unit in units}
 

@@ -14,6 +14,7 @@ import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
+from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError
 
 
@@ -73,7 +74,7 @@ def run_entries(scenario_dirs: Iterable[str]) -> list[str]:
 def _recorded(path: Path) -> set[str]:
     """The entry names the folder's manifest lists (empty when there is none or it is not ours)."""
     try:
-        data = json.loads((path / MANIFEST).read_text(encoding="utf-8"))
+        data = jsonfile.loads((path / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError, RecursionError):
         return set()
     names = data.get("entries") if isinstance(data, dict) else None

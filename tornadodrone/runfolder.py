@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError, writing
 from tornadodrone.profiles import Profile, dump_profile
 
@@ -152,7 +153,7 @@ def _read_json(path: Path, strict: bool = True) -> dict:
         regular_file(path)
         if path.exists() and path.stat().st_size > MAX_JSON_BYTES:
             raise RunFolderError(f"{path}: larger than {MAX_JSON_BYTES >> 20} MiB: not a run file")
-        data = json.loads(path.read_text(), parse_constant=_no_constant if strict else None)
+        data = jsonfile.loads(path.read_text(), parse_constant=_no_constant if strict else None)
     except FileNotFoundError:
         raise RunFolderError(f"{path}: missing") from None
     except RecursionError:

@@ -68,6 +68,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from tornadodrone import jsonfile
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env.world import World, quat_to_rpy, rot_to_quat
 from tornadodrone.link import crtp
@@ -344,7 +345,7 @@ class CrazyflieEmulator:
         if path is None or not path.exists():
             return None, {}
         try:
-            raw = json.loads(path.read_text())
+            raw = jsonfile.loads(path.read_text())
             eeprom = bytearray.fromhex(raw["eeprom"])
             stored = {toc.param_index(*name.split(".", 1)): float(v) for name, v in raw["stored_params"].items()}
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:

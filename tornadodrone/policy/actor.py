@@ -10,12 +10,12 @@ reads (and requires) what the actor was trained with.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 from safetensors.numpy import load, save_file
 
+from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError
 from tornadodrone.profiles import MAX_RATE_HZ, ProfileError, parse_profile_text
 
@@ -98,7 +98,7 @@ class MlpActor:
 
     @property
     def card(self) -> dict:
-        return json.loads(self.meta.get("card", "{}"))
+        return jsonfile.loads(self.meta.get("card", "{}"))
 
 
 def random_actor(
@@ -134,7 +134,7 @@ def _read_safetensors(raw: bytes) -> tuple[dict[str, np.ndarray], dict[str, str]
     if n > len(raw) - 8:
         raise PolicyError("header longer than the file")
     try:
-        header = json.loads(raw[8 : 8 + n].decode("utf-8"))
+        header = jsonfile.loads(raw[8 : 8 + n].decode("utf-8"))
     except (UnicodeDecodeError, ValueError):
         raise PolicyError("header is not JSON") from None
     if not isinstance(header, dict):
@@ -186,7 +186,7 @@ def _check_meta(meta: dict[str, str]) -> None:
     if not 0 < scale <= 1:  # also false for NaN
         raise PolicyError(f"metadata action_scale_m must be in (0, 1] m, got {_one_line(meta['action_scale_m'], 40)!r}")
     try:
-        card = json.loads(meta.get("card", "{}"))
+        card = jsonfile.loads(meta.get("card", "{}"))
     except ValueError:
         raise PolicyError("metadata card is not JSON") from None
     if not isinstance(card, dict):

@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 from pydantic import ValidationError
 
+from tornadodrone import jsonfile
 from tornadodrone.env.action import PadTurnMemory, action_target
 from tornadodrone.env.observation import OBS_DIM, OBS_LAYOUT, Measurement, normalise
 from tornadodrone.policy.actor import MlpActor, PolicyError
@@ -89,7 +90,7 @@ def _action(meta: dict[str, str], source: str) -> tuple[str, GuidanceConfig]:
     if "guidance" not in meta:
         raise PolicyError(f"{source}: metadata lacks guidance (the law its residual actions are added to)")
     try:
-        return mode, GuidanceConfig.model_validate(json.loads(meta["guidance"]))
+        return mode, GuidanceConfig.model_validate(jsonfile.loads(meta["guidance"]))
     except json.JSONDecodeError:
         raise PolicyError(f"{source}: metadata guidance is not JSON") from None
     except ValidationError as exc:

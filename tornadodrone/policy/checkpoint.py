@@ -22,6 +22,7 @@ import torch
 from safetensors.torch import load_file, save_file
 from stable_baselines3 import TD3
 
+from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError, writing
 
 _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
@@ -92,7 +93,7 @@ def _read_replay(path: Path) -> dict[str, np.ndarray]:
 
 
 def _read_state(path: Path) -> dict[str, Any]:
-    state = json.loads(path.read_text())
+    state = jsonfile.loads(path.read_text())
     if not isinstance(state, dict):
         raise ValueError("not a JSON object")
     for key in ("num_timesteps", "n_updates"):

@@ -16,7 +16,6 @@
 
 from __future__ import annotations
 
-import json
 import platform
 import shutil
 import textwrap
@@ -26,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
+from tornadodrone import jsonfile
 from tornadodrone.evaluation.suite import run_suite
 from tornadodrone.policy.agent import Agent
 from tornadodrone.profiles import TABLE_SCENARIOS, load_profile, resolve_scenarios
@@ -133,7 +133,7 @@ def card_text(run_dir: Path, table: pd.DataFrame | None, episodes: int, seed: in
     """The model card of ``run_dir/agent.safetensors``: how it was made, how it flies, what it is."""
     agent = Agent.load(run_dir / "agent.safetensors")
     card = agent.actor.card
-    train = json.loads((run_dir / "train.json").read_text()) if (run_dir / "train.json").is_file() else {}
+    train = jsonfile.loads((run_dir / "train.json").read_text()) if (run_dir / "train.json").is_file() else {}
     profile_text = agent.actor.meta.get("profile", "")
     trained = yaml.safe_load(profile_text) or {}
     env, tc = trained.get("env", {}), trained.get("train", {})

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
+from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError
 
 # An offset never outweighs one success point: score = success - min(offset, cap) / 1e4 with
@@ -77,7 +78,7 @@ def _is_int(value: object) -> bool:
 def _json_file(path: Path) -> object:
     """The JSON in ``path``; :class:`SweepError` naming it when it cannot be read or parsed."""
     try:
-        return json.loads(path.read_text())
+        return jsonfile.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise SweepError(f"{path}: not valid JSON ({str(exc).splitlines()[0][:80]})") from None
 
