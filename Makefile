@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce ablation bundle clean
+.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce unseen ablation bundle clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -86,6 +86,15 @@ reproduce: setup
 	$(BIN)/tornado baseline --scenario table --episodes 500 --seed 201 --seeds 3 --out runs/reproduce/baseline
 	$(BIN)/tornado report runs/reproduce/agent runs/reproduce/law runs/reproduce/baseline --out runs/reproduce/report
 	@echo "table: runs/reproduce/report/comparison.md"
+
+# The bundled agent and the baseline under six conditions no training draws (faster pads, abrupt stops, longer
+# delays, lost mocap frames, a payload, stronger wind), seeds 201-203 pooled, 500 episodes each (docs/agent.md#unseen-conditions).
+unseen: setup
+	rm -rf runs/unseen
+	$(BIN)/tornado eval --scenario unseen --episodes 500 --seed 201 --seeds 3 --out runs/unseen/agent
+	$(BIN)/tornado baseline --scenario unseen --episodes 500 --seed 201 --seeds 3 --out runs/unseen/baseline
+	$(BIN)/tornado report runs/unseen/agent runs/unseen/baseline --out runs/unseen/report --format md,csv
+	@echo "table: runs/unseen/report/comparison.md"
 
 # What each of the law's gates and tuned terms adds: the bundled agent against itself with one switched
 # back to GuidanceConfig's plain default, 500 episodes of seed 201 per scenario (docs/agent.md#ablation).

@@ -22,6 +22,7 @@ env:
     turn_rate_deg_s: [15.0, 60.0]
     region_radius_m: 1.0       # a linear or curved pad beyond this xy radius turns back
     linear_away_s: 0.0         # linear: first run straight away from the drone start this long (chase: 3.0)
+    stop_prob: 0.0             # linear: chance that a direction change is an abrupt stop, at rest until the next
     vertical_speed_mps: [0.05, 0.15]  # complex: z velocity amplitude
     period_s: [3.0, 8.0]              # complex: sinusoid periods
     tilt_max_deg: 0.0                 # complex: pad roll/pitch amplitude (the UR10's 6-D motion)

@@ -50,3 +50,29 @@ def test_linear_away_off_keeps_the_drawn_heading():
     pad = padlib.PadState(32)
     padlib.reset_pad(pad, np.arange(32), seeds, PadConfig(motions=["linear"]))
     assert np.array_equal(pad.heading, rng.uniform(seeds, 0, 5, 0.0, 2 * np.pi))
+
+
+def _pad_velocities(cfg: PadConfig, n: int = 64, steps: int = 600, dt_s: float = 1 / 30) -> np.ndarray:
+    """(steps, n, 3) pad velocities of ``n`` episodes stepped at the policy rate."""
+    seeds = np.arange(1, n + 1, dtype=np.uint64)
+    pad = padlib.PadState(n)
+    padlib.reset_pad(pad, np.arange(n), seeds, cfg)
+    out = []
+    for k in range(steps):
+        padlib.update_pad(pad, np.full(n, k * dt_s), dt_s, seeds, cfg)
+        pad.pos += pad.vel * dt_s
+        out.append(pad.vel.copy())
+    return np.array(out)
+
+
+def test_a_stopping_pad_stops_dead_at_a_change_and_sets_off_again_at_the_next():
+    go = _pad_velocities(PadConfig(motions=["linear"]))
+    stop = _pad_velocities(PadConfig(motions=["linear"], stop_prob=1.0))
+    speed = np.linalg.norm(stop[..., :2], axis=2)
+    at_rest = speed < 1e-12
+    assert not at_rest[0].any() and at_rest.any(axis=0).all()  # every pad sets off, and every one stops
+    starts = np.flatnonzero(at_rest[1:, 0] & ~at_rest[:-1, 0])  # pad 0: from moving to rest within one step
+    assert len(starts) >= 1 and speed[starts[0], 0] > 0.09  # abrupt: from its full speed (>= 0.1 m/s) to 0
+    assert (~at_rest[1:] & at_rest[:-1]).any(axis=0).all()  # and it sets off again: never two stops in a row
+    assert np.array_equal(go[: starts[0] + 1, 0], stop[: starts[0] + 1, 0])  # the same path up to the first stop
+    assert np.array_equal(go, _pad_velocities(PadConfig(motions=["linear"], stop_prob=0.0)))  # off: unchanged

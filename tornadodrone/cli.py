@@ -287,7 +287,8 @@ def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke r
 ScenarioOpt = Annotated[
     str,
     typer.Option(help="Scenario id (spl, lmpl, cmpl, ctl, spl-wd-4500, ..., chase), 'all' (the paper's eight), "
-                 "'table' (those and the two chases), or a .yaml path."),
+                 "'table' (those and the two chases), 'unseen' (six conditions no training draws), "
+                 "or a .yaml path."),
 ]
 EpisodesOpt = Annotated[
     int | None, typer.Option(help=f"Episodes per scenario, 1-{MAX_EPISODES} (default: the profile's).")

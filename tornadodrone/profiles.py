@@ -96,6 +96,9 @@ class PadConfig(_Strict):
     linear_away_prob: float = Field(
         1.0, ge=0, le=1, description="share of linear episodes that run away first (training mixes chases in)"
     )
+    stop_prob: float = Field(
+        0.0, ge=0, le=1, description="linear: chance that a direction change is an abrupt stop (at rest until the next)"
+    )
     vertical_speed_mps: tuple[Speed, Speed] = Field((0.05, 0.15), description="complex motion: z velocity amplitude")
     period_s: tuple[Duration, Duration] = Field((3.0, 8.0), description="complex motion: periods of the sinusoids")
     tilt_max_deg: float = Field(0.0, ge=0, lt=45, description="complex motion: roll/pitch amplitude of the pad")
@@ -869,6 +872,11 @@ def parse_profile_text(text: str, source: str = "<profile>") -> Profile:
 SCENARIOS = ("spl", "lmpl", "cmpl", "ctl", "spl-wd-4500", "spl-wd-8500", "lmpl-wd-4500", "lmpl-wd-8500")
 # The results table's: the paper's eight and the two chases, where a pad first runs straight away.
 TABLE_SCENARIOS = (*SCENARIOS, "chase", "chase-wd-8500")
+# Conditions no training profile draws (faster pads, abrupt stops, longer delays, lost mocap frames, a
+# payload, stronger wind), each a copy of the paper scenario it is compared with (UNSEEN_NEAREST).
+UNSEEN_SCENARIOS = ("lmpl-fast", "lmpl-stop", "lmpl-delay", "lmpl-dropout", "spl-heavy", "spl-wd-11000")
+UNSEEN_NEAREST = {"lmpl-fast": "lmpl", "lmpl-stop": "lmpl", "lmpl-delay": "lmpl", "lmpl-dropout": "lmpl",
+                  "spl-heavy": "spl", "spl-wd-11000": "spl-wd-8500"}  # fmt: skip
 PROFILE_KINDS = ("scenarios", "train", "flight")
 
 ProfilePath = Path | Traversable  # a file on disk, or one shipped inside the package
@@ -953,16 +961,16 @@ def resolve_profile(name: str | Path, kind: str = "") -> ProfilePath:
 
 
 def resolve_scenarios(name: str) -> list[ProfilePath]:
-    """Scenario profile files for ``name``: a path, a scenario id (``lmpl``), ``all`` or ``table``."""
-    names = {"all": SCENARIOS, "table": TABLE_SCENARIOS}.get(name, (name,))
+    """Scenario profile files for ``name``: a path, a scenario id (``lmpl``), ``all``, ``table`` or ``unseen``."""
+    names = {"all": SCENARIOS, "table": TABLE_SCENARIOS, "unseen": UNSEEN_SCENARIOS}.get(name, (name,))
     paths = []
     for item in names:
         try:
             paths.append(resolve_profile(item, "scenarios"))
         except ProfileError:
             known = ", ".join(dict.fromkeys([*SCENARIOS, *_known_ids("scenarios")]))  # the paper's first, then chase...
-            raise ProfileError(f"{item}: no such scenario (known: {known}; all: the paper's eight; "
-                               f"table: those and the two chases; or a .yaml path)") from None  # fmt: skip
+            raise ProfileError(f"{item}: no such scenario (known: {known}; all: the paper's eight; table: those and "
+                               "the two chases; unseen: six conditions no training draws; or a .yaml path)") from None
     return paths
 
 

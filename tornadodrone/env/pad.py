@@ -1,7 +1,9 @@
 """Landing-pad motion: static, linear with sudden turns, curved with shifts, complex 3-D.
 
 A linear pad may first run straight away from the drone's start (``linear_away_s``, the chase
-scenarios; in a ``linear_away_prob`` share of its episodes) before its turns begin.
+scenarios; in a ``linear_away_prob`` share of its episodes) before its turns begin, and a
+change of direction may instead be an abrupt stop, the pad at rest until its next change
+(``stop_prob``, the LMPL-STOP scenario; never two stops in a row).
 
 The pad's velocity (and tilt) is set once per policy step by :func:`update_pad` and held while
 the physics kernel integrates its position, so a pad path is piecewise linear at the policy
@@ -39,6 +41,7 @@ class PadState:
     next_change_s: np.ndarray = field(init=False)  # (n,) [s] episode time of the next direction change
     changes: np.ndarray = field(init=False)  # (n,) direction changes so far (random counter)
     away_s: np.ndarray = field(init=False)  # (n,) [s] a linear pad runs straight away until this episode time
+    stopped: np.ndarray = field(init=False)  # (n,) a linear pad at rest until its next change (stop_prob)
     sine_v: np.ndarray = field(init=False)  # (n, 3, 2) [m/s] complex: velocity amplitudes
     sine_w: np.ndarray = field(init=False)  # (n, 3, 2) [rad/s]
     sine_phase: np.ndarray = field(init=False)  # (n, 3, 2) [rad]
@@ -57,6 +60,7 @@ class PadState:
         self.next_change_s = np.full(n, np.inf)
         self.changes = np.zeros(n, dtype=np.uint64)
         self.away_s = np.zeros(n)
+        self.stopped = np.zeros(n, dtype=bool)
         self.sine_v = np.zeros((n, 3, _N_SINES))
         self.sine_w = np.ones((n, 3, _N_SINES))
         self.sine_phase = np.zeros((n, 3, _N_SINES))
@@ -87,6 +91,7 @@ def reset_pad(pad: PadState, idx: np.ndarray, seeds: np.ndarray, cfg: PadConfig)
         pad.away_s[idx] = np.where(runs, cfg.linear_away_s, 0.0)
         _run_away_from_start(pad, idx, seeds, cfg, runs)
     pad.changes[idx] = 0
+    pad.stopped[idx] = False
     # Complex motion: per axis two sinusoids whose velocity amplitudes sum to a drawn speed.
     total = np.minimum(u(9, *cfg.speed_mps), cfg.max_axis_speed_mps)
     split = u(10, 0.3, 0.7)
@@ -161,10 +166,13 @@ def update_pad(pad: PadState, t_s: np.ndarray, dt_s: float, seeds: np.ndarray, c
         pad.heading[idx] = np.where(lin | escaping[idx], back + spread, pad.heading[idx])
         pad.turn_rate[idx] = np.where(lin, pad.turn_rate[idx], -pad.turn_rate[idx])
         pad.next_change_s[idx] = t_s[idx] + rng.uniform(s, c, 51, *cfg.segment_s)
+        if cfg.stop_prob > 0:  # an abrupt stop instead of a turn; the next change sets off on the new heading
+            pad.stopped[idx] = lin & ~pad.stopped[idx] & (rng.uniform(s, c, 52, 0.0, 1.0) < cfg.stop_prob)
     pad.heading = np.where(m == CURVED, pad.heading + pad.turn_rate * dt_s, pad.heading)
     vel = np.zeros_like(pad.vel)
-    vel[:, 0] = np.where(moving, pad.speed * np.cos(pad.heading), 0.0)
-    vel[:, 1] = np.where(moving, pad.speed * np.sin(pad.heading), 0.0)
+    going = moving & ~pad.stopped
+    vel[:, 0] = np.where(going, pad.speed * np.cos(pad.heading), 0.0)
+    vel[:, 1] = np.where(going, pad.speed * np.sin(pad.heading), 0.0)
     c = np.flatnonzero(m == COMPLEX)
     if len(c):
         # Velocity at the middle of the step, so position integrates the sinusoid without drift.

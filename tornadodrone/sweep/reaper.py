@@ -22,11 +22,13 @@ import select
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 OWNER_ENV = "TORNADO_RAY_OWNER"  # its value is the token the reaper looks for
 PROC = Path("/proc")
 SCAN_S = 0.5  # how often the reaper notes which processes carry the token [s]
+REAP_WAIT_S = 30.0  # the longest the reaper waits for the killed processes to die [s]
 
 _writer: int | None = None  # the driver's end of the pipe, open for the driver's whole life
 _token: str | None = None
@@ -58,13 +60,25 @@ def start_reaper() -> str | None:
     return token
 
 
-def _start_time(pid: int) -> int | None:
-    """The process's start time in clock ticks since boot (``/proc/PID/stat`` field 22), or None if gone."""
+def _stat(pid: int) -> tuple[str, int] | None:
+    """The process's state letter and start time in clock ticks since boot (``/proc/PID/stat``), or None if gone."""
     try:
-        stat = (PROC / str(pid) / "stat").read_text()
+        text = (PROC / str(pid) / "stat").read_text()
     except OSError:
         return None
-    return int(stat.rsplit(")", 1)[1].split()[19])  # after the command name, which may hold spaces
+    fields = text.rsplit(")", 1)[1].split()  # after the command name, which may hold spaces
+    return fields[0], int(fields[19])
+
+
+def _start_time(pid: int) -> int | None:
+    stat = _stat(pid)
+    return None if stat is None else stat[1]
+
+
+def _alive(pid: int, started: int) -> bool:
+    """Whether ``pid`` still names the process started at ``started`` and it has not yet died (a zombie has)."""
+    stat = _stat(pid)
+    return stat is not None and stat[1] == started and stat[0] not in "ZX"
 
 
 def marked_processes(token: str) -> dict[int, int]:
@@ -85,18 +99,25 @@ def marked_processes(token: str) -> dict[int, int]:
     return found
 
 
-def reap(known: dict[int, int]) -> int:
-    """SIGKILL each process of ``{pid: start time}`` that still runs (the same start time); return how many."""
-    killed = 0
+def reap(known: dict[int, int], wait_s: float = REAP_WAIT_S) -> int:
+    """SIGKILL each process of ``{pid: start time}`` that still runs, and wait until they have died.
+
+    A killed process takes a moment to die (its memory is freed first); the reaper returns once none
+    is left, so its exit means that the command's Ray is gone. Returns how many it killed.
+    """
+    killed = []
     for pid, started in known.items():
-        if _start_time(pid) != started:
+        if not _alive(pid, started):
             continue  # gone, or the pid now names another process
         try:
             os.kill(pid, signal.SIGKILL)
-            killed += 1
+            killed.append(pid)
         except ProcessLookupError:
             pass
-    return killed
+    end = time.monotonic() + wait_s
+    while time.monotonic() < end and any(_alive(pid, known[pid]) for pid in killed):
+        time.sleep(0.02)
+    return len(killed)
 
 
 def main(token: str, scan_s: float = SCAN_S) -> None:

@@ -1,0 +1,34 @@
+# SPL-WD-11000: SPL under the impeller at 11000 rpm. Not seen in training; one of the
+# unseen conditions (`--scenario unseen`), compared with SPL-WD-8500.
+name: SPL-WD-11000
+seed: 0
+env:
+  controller: crazyflie-pid  # the firmware PID a real flight uses, at 1 kHz with the 0.13 s rotor lag; --controller dsl: 240 Hz, no lag
+  episode_s: 20.0
+  pad:
+    motions: [static]
+    max_axis_speed_mps: 0.46
+  wind:
+    impeller:
+      rpm: 11000.0         # unseen: the paper's strongest is 8500 rpm; the jet's force grows with rpm squared (1.7x)
+  landing:                 # success: touchdown on the top, inside the footprint, then 0.5 s on it
+    max_speed_mps: 1.0
+    max_tilt_deg: 30.0
+    dwell_s: 0.5
+    crash_tilt_deg: 60.0
+  realism:                 # the drone as real flights show it (profiles/realism/); 'ideal' for the ideal drone
+    base: calibrated
+    payload_kg: 0.0        # the paper's drone, not the calibration flights' one: they carried 16 g more
+evaluation:
+  episodes: 100
+  seed: 1
+baseline:                  # the section's own constants (the defaults) fly with dsl
+  crazyflie_pid:           # replace them under crazyflie-pid: grid-tuned for it on a tuning seed (docs/controllers.md)
+    lookahead_s: 0.55      # aim over where the filter puts the pad this far ahead [s]
+    descend_radius_m: 0.1  # descend only within this horizontal distance of the pad [m] ...
+    descend_radius_speed_s: 0.0    # ... a fixed radius, not growing with the pad's speed [s]
+    descend_lookahead_s: 0.05      # ... measured from the pad this far ahead, not from the aim point [s]
+    descend_step_m: 0.15
+    final_push_m: 0.2     # below final_height_m, aim this far under the pad top [m]: a shorter ground-effect float
+    max_step_speed_s: 0.8 # step cap 0.3 m + this x pad speed [s]: the firmware PID trails its target by ~0.5 s x speed
+    settle_speed_mps: 0.3 # over a still pad, descend only once slower than this relative to it [m/s]
