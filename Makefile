@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce unseen ablation bundle clean
+.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation bundle clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,12 +24,14 @@ vrpn: setup
 cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
-# Two pytest-xdist workers: most slow tests wait on a subprocess, a socket or a real-time flight, so a
-# second worker uses the time. The Ray tests share one worker (xdist_group "ray"), one cluster at a time,
-# and so does each module whose fixture builds something once (the wheel, run folders, a tiny training).
+# Three pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
+# flight (cflib programs sleep between moves), and the pytest process used 63 % of the cores with two
+# workers; with three, 76 % (the suite on a quiet 2-core machine: 10:00 with two, 8:09 with three).
+# The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
+# whose fixture builds something once (the wheel, run folders, a tiny training).
 # One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
 # BLAS threads on two cores ran about four times slower.
-PYTEST_WORKERS ?= 2
+PYTEST_WORKERS ?= 3
 PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 # The docs site (mkdocs.yml): the pages in docs/ and the API reference from the docstrings. --strict makes a
 # warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
@@ -95,6 +97,16 @@ unseen: setup
 	$(BIN)/tornado baseline --scenario unseen --episodes 500 --seed 201 --seeds 3 --out runs/unseen/baseline
 	$(BIN)/tornado report runs/unseen/agent runs/unseen/baseline --out runs/unseen/report --format md,csv
 	@echo "table: runs/unseen/report/comparison.md"
+
+# Ten dry runs of the bundled agent on SPL (emulator seeds 1-10, cflib over UDP, sim mocap), each against the
+# simulator's own 90th-percentile touchdown offset on SPL (500 episodes of seed 201; docs/flight.md#dry-runs).
+dry-runs: setup
+	rm -rf runs/dry-runs
+	$(BIN)/tornado -q eval --scenario spl --episodes 500 --seed 201 --out runs/dry-runs/sim
+	for s in 1 2 3 4 5 6 7 8 9 10; do \
+		$(BIN)/tornado fly --scenario spl --seed $$s --out runs/dry-runs/seed-$$s || echo "seed $$s: exit $$?"; \
+	done
+	$(BIN)/python tools/dry_run_table.py runs/dry-runs/sim runs/dry-runs/seed-* | tee runs/dry-runs/table.md
 
 # What each of the law's gates and tuned terms adds: the bundled agent against itself with one switched
 # back to GuidanceConfig's plain default, 500 episodes of seed 201 per scenario (docs/agent.md#ablation).

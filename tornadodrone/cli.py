@@ -689,6 +689,13 @@ def fly(
         str | None,
         typer.Option(help="Onboard controller: crazyflie-pid (the firmware's; default) or dsl (dry runs only)."),
     ] = None,
+    scenario: Annotated[
+        str | None, typer.Option(help="Dry runs: the scenario whose world the emulator flies (default: the profile's).")
+    ] = None,
+    seed: Annotated[
+        int | None,
+        typer.Option(help="Dry runs: the episode seed of the emulator's world, 0-4294967295 (default: the profile's)."),
+    ] = None,
 ) -> None:
     """Fly the agent on a Crazyflie through cflib; a profile with an `emulator` block is a dry run.
 
@@ -710,7 +717,11 @@ def fly(
         _fail(str(exc))
     if prof.flight is None:
         _fail(f"{profile}: no flight section")
-    if pad is not None or controller is not None:
+    if (scenario is not None or seed is not None) and prof.flight.emulator is None:
+        _fail(f"{profile}: --scenario and --seed set a dry run's world, and this profile flies a real Crazyflie")
+    _check_range("--seed", seed, 0, 2**32 - 1)
+    changes = {"pad": pad, "controller": controller, "scenario": scenario, "seed": seed}
+    if any(v is not None for v in changes.values()):
         from tornadodrone.profiles import parse_profile
 
         data = prof.model_dump(mode="json")
@@ -718,7 +729,11 @@ def fly(
             data["flight"]["mocap"]["type"] = pad
         if controller is not None:
             data["flight"]["controller"] = controller
-        given = " ".join(f"--{k} {v}" for k, v in (("pad", pad), ("controller", controller)) if v is not None)
+        if scenario is not None:
+            data["flight"]["emulator"]["scenario"] = scenario
+        if seed is not None:
+            data["flight"]["emulator"]["seed"] = seed
+        given = " ".join(f"--{k} {v}" for k, v in changes.items() if v is not None)
         try:
             prof = parse_profile(data, f"{profile} with {given}")
         except ProfileError as exc:
@@ -929,12 +944,12 @@ def sweep(
     """Train seeds and hyperparameter searches as Ray Tune trials; write the sweep's tables and best actor."""
     from tornadodrone.sweep.cluster import shutdown
     from tornadodrone.sweep.config import load_sweep_profile
-    from tornadodrone.sweep.run import run_sweep
 
     if (profile is None) == (resume is None):
         _fail("give --profile PATH for a new sweep or --resume DIR to continue one")
     if profile is not None:
         load_sweep_profile(profile)  # validate before Ray starts
+    from tornadodrone.sweep.run import run_sweep  # Ray Tune, pandas, scipy: not for a refused profile
     try:
         summary = run_sweep(profile, out, address, resume, log=typer.echo)
     finally:

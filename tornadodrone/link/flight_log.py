@@ -153,6 +153,8 @@ def write_flight_run(
     runfolder.write_scenario(folder / "flight", profile, table, arr, summary)
     if log.steps:
         nanobench_frame(log).to_csv(folder / "flight" / FLIGHT_LOG_CSV, index=False)
+    emulator = profile.flight.emulator if profile.flight is not None else None
+    seed = emulator.seed if emulator is not None else None  # a dry run's world has one; a real flight none
     runfolder.write_run(folder, {"kind": "fly", "controller": "agent", "controller_config": controller,
                                  "realism": realism, "scenarios": ["FLIGHT"], "episodes": {"FLIGHT": 1},
-                                 "seed": None, "exit_code": int(log.exit_code)})  # fmt: skip
+                                 "seed": seed, "exit_code": int(log.exit_code)})  # fmt: skip

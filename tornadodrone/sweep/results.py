@@ -22,7 +22,6 @@ from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
-import scipy.stats
 
 from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError
@@ -67,6 +66,8 @@ def aggregate(values: np.ndarray) -> Aggregate:
     if n == 1:
         return Aggregate(1, mean, math.nan, (math.nan, math.nan), mean)
     std = float(x.std(ddof=1))
+    import scipy.stats  # here: about 0.9 s to import, which a refused sweep profile should not pay
+
     half = float(scipy.stats.t.ppf(0.975, n - 1) * std / math.sqrt(n))
     return Aggregate(n, mean, std, (mean - half, mean + half), float(scipy.stats.trim_mean(x, 0.25)))
 
