@@ -38,13 +38,13 @@ PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dis
 # mkdocs-material's end-of-life banner, printed on every build.
 MKDOCS := env NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q -d build/site
 test: setup vrpn cflib-examples
-	$(BIN)/ruff check tornadodrone tests benchmarks
+	$(BIN)/ruff check tornadodrone tests benchmarks tools
 	$(MKDOCS)
 	$(PYTEST)
 
 # The inner loop: lint and the tests not marked slow (no VRPN feeder or cflib examples needed).
 test-fast: setup
-	$(BIN)/ruff check tornadodrone tests benchmarks
+	$(BIN)/ruff check tornadodrone tests benchmarks tools
 	env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -m "not slow" -n $(PYTEST_WORKERS)
 
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
@@ -54,7 +54,7 @@ test-busy: setup vrpn cflib-examples
 	PYTHON=$(PYTHON) bash tools/test_busy.sh $(BUSY_CORES) $(PYTEST)
 
 lint: setup
-	$(BIN)/ruff check tornadodrone tests benchmarks
+	$(BIN)/ruff check tornadodrone tests benchmarks tools
 
 # The docs site into build/site (open build/site/index.html); `mkdocs serve` rebuilds it live.
 docs: setup

@@ -95,6 +95,7 @@ def test_dry_run_lands_on_static_and_moving_pad(actor, tmp_path, scenario):
     assert log.outcome == "success" and log.touchdown["offset_cm"] < 25
     s = summary(tmp_path)  # the loop's rate is a wall-clock figure: benchmarks/bench_fly.py; exact on a fake clock
     assert s["successes"] == 1 and s["exit_code"] == 0
+    assert json.loads((tmp_path / "run.json").read_text())["seed"] == 3  # the dry-run world's seed (the profile's)
     assert log.setpoint_rate_hz() > 0 and s["setpoint_rate_hz"] == pytest.approx(log.setpoint_rate_hz())
     traces = np.load(tmp_path / "flight" / "traces.npz")
     assert traces["drone_pos"].shape[0] == len(log.steps) > 10

@@ -668,6 +668,16 @@ def test_dry_run_on_a_port_in_use_is_exit_3(tmp_path, busy_udp_port):
     refused(tmp_path, ["fly", "--profile", prof, "--out", "o"], ("in use",), code=3, absent=())
 
 
+@pytest.mark.parametrize("args, needles", [
+    (["--pad", "vicon", "--seed", "3"], ("vicon", "--seed", "real crazyflie")),  # a real flight has no world
+    (["--scenario", "nope"], ("nope", "no such scenario")),
+    (["--scenario", "all"], ("one scenario",)),
+    (["--seed", "-1"], ("--seed",)),
+])  # fmt: skip
+def test_fly_scenario_and_seed_are_for_a_dry_run_world(tmp_path, args, needles):
+    refused(tmp_path, ["fly", *args, "--out", "o"], needles)
+
+
 def test_fly_into_an_existing_run_folder_leaves_it_untouched(tmp_path, run_copy):
     refused(tmp_path, ["fly", "--out", run_copy], ("already holds",), keep=run_copy, absent=())
 

@@ -21,7 +21,7 @@ def main(sim: Path, flights: list[Path]) -> None:
     sim_run = read_run(sim)
     (scenario,) = sim_run.scenarios.values()
     landed = scenario.episodes[scenario.episodes["outcome"] == "success"]
-    p90 = float(np.percentile(landed["offset_cm"], 90))
+    p90 = float(np.percentile(landed["touchdown_offset_cm"], 90))
     print(f"simulator, {scenario.name}, {len(scenario.episodes)} episodes: success "
           f"{len(landed) / len(scenario.episodes):.1%}, offset p90 {p90:.2f} cm\n")
     print("| flight | seed | outcome | touchdown offset (cm) | within p90 |\n|---|---|---|---|---|")
@@ -31,9 +31,10 @@ def main(sim: Path, flights: list[Path]) -> None:
         (flight,) = run.scenarios.values()
         row = flight.episodes.iloc[0]
         seed = run.meta.get("seed")
-        ok = row["outcome"] == "success" and row["offset_cm"] <= p90
+        ok = row["outcome"] == "success" and row["touchdown_offset_cm"] <= p90
         within += ok
-        print(f"| {folder.name} | {seed} | {row['outcome']} | {row['offset_cm']:.2f} | {'yes' if ok else 'no'} |")
+        offset = row["touchdown_offset_cm"]
+        print(f"| {folder.name} | {seed} | {row['outcome']} | {offset:.2f} | {'yes' if ok else 'no'} |")
     print(f"\n{within} of {len(flights)} dry runs landed within the simulator's p90 offset ({p90:.2f} cm)")
 
 
