@@ -24,21 +24,22 @@ vrpn: setup
 cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
-# Three pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
-# flight (cflib programs sleep between moves), and the pytest process used 63 % of the cores with two
-# workers; with three, 76 % (the suite on a quiet 2-core machine: 10:00 with two, 8:09 with three).
+# Two pytest-xdist workers: many slow tests wait on a subprocess, a socket or a real-time flight, so a
+# second worker uses the time (the pytest process used 63 % of two cores). Three ran the suite in 8:09
+# against 10:00 here, but once left cflib's connect in tests/test_emulator_fuzz.py waiting under the
+# extra load (it now fails after a deadline instead of hanging); PYTEST_WORKERS=3 to try it.
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).
 # One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
 # BLAS threads on two cores ran about four times slower.
-PYTEST_WORKERS ?= 3
+PYTEST_WORKERS ?= 2
 PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 # The docs site (mkdocs.yml): the pages in docs/ and the API reference from the docstrings. --strict makes a
 # warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
 # mkdocs-material's end-of-life banner, printed on every build.
 MKDOCS := env NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q -d build/site
 # numba caches the compiled physics kernel beside the sources; a one-episode eval compiles it once
-# here (about 27 s of CPU in a fresh clone) rather than in each of the three workers at once.
+# here (about 27 s of CPU in a fresh clone) rather than in each worker at once.
 test: setup vrpn cflib-examples
 	$(BIN)/ruff check tornadodrone tests benchmarks tools
 	$(MKDOCS)

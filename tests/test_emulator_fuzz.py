@@ -65,6 +65,20 @@ def _datagrams(rng: np.random.Generator, n: int, valid: list[bytes]):
                 yield bytes(base)
 
 
+CONNECT_DEADLINE_S = 120  # cflib's open_link waits forever; a connect that hangs must fail the test, not CI
+
+
+def _open_within(scf, emu: CrazyflieEmulator, deadline_s: float) -> None:
+    """``scf.open_link()`` in a thread; fail with the emulator's counters if it has not connected by the deadline."""
+    import threading
+
+    opener = threading.Thread(target=scf.open_link, daemon=True)
+    opener.start()
+    opener.join(deadline_s)
+    if opener.is_alive():
+        pytest.fail(f"cflib did not connect within {deadline_s} s after the fuzz: {emu.counters}, peer {emu.peer}")
+
+
 def test_100k_hostile_datagrams_then_cflib_connects_and_flies(tmp_path):
     import cflib.crtp
     from cflib.crazyflie import Crazyflie
@@ -93,7 +107,9 @@ def test_100k_hostile_datagrams_then_cflib_connects_and_flies(tmp_path):
         assert np.isfinite(emu.world.pos).all()
 
         cflib.crtp.init_drivers()
-        with SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None)) as scf:
+        scf = SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None))
+        _open_within(scf, emu, CONNECT_DEADLINE_S)
+        try:
             cf = scf.cf
             cf.param.set_value("stabilizer.stop", 0)  # the fuzzer may have set it, as any client may
             cf.supervisor.send_crash_recovery_request()  # and tumbled the drone: set it upright
@@ -104,3 +120,5 @@ def test_100k_hostile_datagrams_then_cflib_connects_and_flies(tmp_path):
             assert emu.wait_for(lambda e: e.world.pos[0, 2] > z0 + 0.45, 8)
             cf.high_level_commander.land(0.0, 1.5)
             assert emu.wait_for(lambda e: not e.motors, 8)
+        finally:
+            scf.close_link()
