@@ -100,27 +100,18 @@ def test_workers_with_pybullet_is_refused_in_one_line():
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "--workers" in proc.stderr
 
 
-def _tagged(tag: str) -> dict[int, str]:
-    """``{pid: command line}`` of the processes whose environment holds ``TEST_TAG=tag``."""
-    from tornadodrone.sweep.reaper import PROC
+def _tagged(tag: str) -> dict[int, tuple[int, str]]:
+    """``{pid: (start time, command line)}`` of the processes whose environment holds ``TEST_TAG=tag``."""
+    from tornadodrone.sweep.reaper import PROC, processes_with_env
 
     found = {}
-    for entry in PROC.iterdir():
+    for pid, started in processes_with_env("TEST_TAG", tag).items():
         try:
-            if entry.name.isdigit() and f"TEST_TAG={tag}".encode() in (entry / "environ").read_bytes().split(b"\0"):
-                found[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
+            cmdline = (PROC / str(pid) / "cmdline").read_bytes()
+        except OSError:  # gone since
             continue
+        found[pid] = started, cmdline.replace(b"\0", b" ").decode(errors="replace")
     return found
-
-
-def _running(pid: int) -> bool:
-    from tornadodrone.sweep.reaper import PROC
-
-    try:
-        return (PROC / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 def _wait_for(condition, what: str, deadline_s: float = RAY_DEADLINE_S):
@@ -150,11 +141,11 @@ def test_ray_processes_end_with_a_killed_workers_command(tmp_path, how):
 
         def shard_running() -> bool:
             assert proc.poll() is None, proc.stderr.read()[-2000:]  # it ended before any shard ran
-            return any("run_shard" in c for c in _tagged(tag).values())
+            return any("run_shard" in c for _, c in _tagged(tag).values())
 
         _wait_for(shard_running, "Ray ran a shard")
         tagged = _tagged(tag)
-        (reaper,) = [pid for pid, c in tagged.items() if "tornadodrone.sweep.reaper" in c]
+        (reaper,) = [pid for pid, (_, c) in tagged.items() if "tornadodrone.sweep.reaper" in c]
         ray_pids = set(tagged) - {proc.pid, reaper}
         assert len(ray_pids) >= 4  # GCS server, raylet, agents, the two workers
         os.kill(proc.pid, getattr(signal, how))  # the command alone, not its process group
@@ -166,7 +157,9 @@ def test_ray_processes_end_with_a_killed_workers_command(tmp_path, how):
         lines = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
         assert proc.returncode == 130 and lines == ["error: tornado baseline: interrupted"], stderr[-2000:]
         assert "SIGTERM received" not in stderr  # not Ray's native stack dump
-    _wait_for(lambda: not _running(reaper), "the reaper finished")
+    from tornadodrone.sweep.reaper import alive
+
+    _wait_for(lambda: not alive(reaper, tagged[reaper][0]), "the reaper finished")
     # Once the reaper is done, nothing of the command's Ray is left (on its own, Ray's agents outlive a
     # killed driver by about a minute).
     assert not set(_tagged(tag)) & ray_pids

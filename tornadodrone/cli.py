@@ -694,7 +694,7 @@ def fly(
     ] = None,
     seed: Annotated[
         int | None,
-        typer.Option(help="Dry runs: the episode seed of the emulator's world, 0-4294967295 (default: the profile's)."),
+        typer.Option(help=f"Dry runs: the episode seed of the emulator's world, 0-{SEED_MAX} (default: the profile's)"),
     ] = None,
 ) -> None:
     """Fly the agent on a Crazyflie through cflib; a profile with an `emulator` block is a dry run.
@@ -719,7 +719,7 @@ def fly(
         _fail(f"{profile}: no flight section")
     if (scenario is not None or seed is not None) and prof.flight.emulator is None:
         _fail(f"{profile}: --scenario and --seed set a dry run's world, and this profile flies a real Crazyflie")
-    _check_range("--seed", seed, 0, 2**32 - 1)
+    _check_range("--seed", seed, 0, SEED_MAX)
     changes = {"pad": pad, "controller": controller, "scenario": scenario, "seed": seed}
     if any(v is not None for v in changes.values()):
         from tornadodrone.profiles import parse_profile

@@ -32,11 +32,12 @@ def loads(text: str | bytes, **kwargs: Any) -> Any:
         json.JSONDecodeError: malformed JSON, or nested too deeply (a ``ValueError``, so a reader's
             existing handler for bad JSON names the file).
     """
-    too_deep = f"nested deeper than {MAX_JSON_DEPTH} levels"
     try:
         value = json.loads(text, **kwargs)
-    except RecursionError:
-        raise json.JSONDecodeError(too_deep, text if isinstance(text, str) else "", 0) from None
-    if depth(value) > MAX_JSON_DEPTH:
-        raise json.JSONDecodeError(too_deep, text if isinstance(text, str) else "", 0)
+        too_deep = depth(value) > MAX_JSON_DEPTH
+    except RecursionError:  # the parser's own stack ran out first
+        too_deep = True
+    if too_deep:
+        doc = text if isinstance(text, str) else ""
+        raise json.JSONDecodeError(f"nested deeper than {MAX_JSON_DEPTH} levels", doc, 0)
     return value

@@ -41,7 +41,7 @@ def start_reaper() -> str | None:
     Call it before ``ray.init`` starts a local Ray, so that Ray's processes inherit the token.
     Returns the token, or ``None`` where there is no ``/proc`` to find processes in.
     """
-    global _writer, _token
+    global _writer, _token, _reaper
     if _token is not None:
         os.environ[OWNER_ENV] = _token
         return _token
@@ -50,7 +50,6 @@ def start_reaper() -> str | None:
     token = f"{os.getpid()}-{secrets.token_hex(8)}"
     reader, writer = os.pipe()  # not inheritable: Ray's own children do not hold the driver's end open
     env = {k: v for k, v in os.environ.items() if k != OWNER_ENV}  # the reaper must not match itself
-    global _reaper
     _reaper = subprocess.Popen([sys.executable, "-m", "tornadodrone.sweep.reaper", token], stdin=reader,
                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
                      start_new_session=True)  # fmt: skip
@@ -70,20 +69,15 @@ def _stat(pid: int) -> tuple[str, int] | None:
     return fields[0], int(fields[19])
 
 
-def _start_time(pid: int) -> int | None:
-    stat = _stat(pid)
-    return None if stat is None else stat[1]
-
-
-def _alive(pid: int, started: int) -> bool:
+def alive(pid: int, started: int) -> bool:
     """Whether ``pid`` still names the process started at ``started`` and it has not yet died (a zombie has)."""
     stat = _stat(pid)
     return stat is not None and stat[1] == started and stat[0] not in "ZX"
 
 
-def marked_processes(token: str) -> dict[int, int]:
-    """``{pid: start time}`` of the processes whose environment holds ``OWNER_ENV=token`` (not this one)."""
-    needle = f"{OWNER_ENV}={token}".encode()
+def processes_with_env(name: str, value: str) -> dict[int, int]:
+    """``{pid: start time}`` of the processes whose environment holds ``name=value`` (not this one)."""
+    needle = f"{name}={value}".encode()
     found = {}
     for entry in PROC.iterdir():
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
@@ -92,10 +86,8 @@ def marked_processes(token: str) -> dict[int, int]:
             environ = (entry / "environ").read_bytes()
         except OSError:  # gone, or another user's
             continue
-        if needle in environ.split(b"\0"):
-            started = _start_time(int(entry.name))
-            if started is not None:
-                found[int(entry.name)] = started
+        if needle in environ.split(b"\0") and (stat := _stat(int(entry.name))) is not None:
+            found[int(entry.name)] = stat[1]
     return found
 
 
@@ -107,7 +99,7 @@ def reap(known: dict[int, int], wait_s: float = REAP_WAIT_S) -> int:
     """
     killed = []
     for pid, started in known.items():
-        if not _alive(pid, started):
+        if not alive(pid, started):
             continue  # gone, or the pid now names another process
         try:
             os.kill(pid, signal.SIGKILL)
@@ -115,7 +107,7 @@ def reap(known: dict[int, int], wait_s: float = REAP_WAIT_S) -> int:
         except ProcessLookupError:
             pass
     end = time.monotonic() + wait_s
-    while time.monotonic() < end and any(_alive(pid, known[pid]) for pid in killed):
+    while time.monotonic() < end and any(alive(pid, known[pid]) for pid in killed):
         time.sleep(0.02)
     return len(killed)
 
@@ -123,16 +115,16 @@ def reap(known: dict[int, int], wait_s: float = REAP_WAIT_S) -> int:
 def main(token: str, scan_s: float = SCAN_S) -> None:
     """Note the marked processes every ``scan_s`` until the driver's end of the pipe closes, then kill them.
 
-    They are noted while the driver lives because a dying Ray rewrites what ``/proc`` shows of them:
-    measured here, the agents' environments no longer showed the token once the driver was killed.
+    They are noted while the driver lives: measured here, the agents' environments no longer
+    showed the token once the driver had been killed.
     """
     known: dict[int, int] = {}
     while True:
-        known.update(marked_processes(token))
+        known.update(processes_with_env(OWNER_ENV, token))
         ready, _, _ = select.select([sys.stdin.buffer], [], [], scan_s)
         if ready and not os.read(sys.stdin.fileno(), 4096):  # end of file: the driver is gone
             break
-    known.update(marked_processes(token))
+    known.update(processes_with_env(OWNER_ENV, token))
     reap(known)
 
 
