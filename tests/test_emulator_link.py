@@ -17,7 +17,7 @@ import pytest
 
 from tornadodrone.link import crtp
 from tornadodrone.link.emulate import emulator_env, load_emulate_config
-from tornadodrone.link.emulator import CrazyflieEmulator
+from tornadodrone.link.emulator import IP_RECVERR, TX_QUEUE, CrazyflieEmulator, send_past_refusals
 from tornadodrone.profiles import resolve_profile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,6 +71,61 @@ def test_a_client_that_reconnects_at_once_loses_no_datagram(emu):
         assert pk.data == k.to_bytes(2, "little")
         c.close()
     assert emu.counters.links == 50 and emu.counters.foreign == 0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="IP_RECVERR is Linux's")
+def test_a_refusal_for_an_earlier_datagram_does_not_lose_the_next_one():
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.IPPROTO_IP, IP_RECVERR, 1)
+    closed = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    closed.bind(("127.0.0.1", 0))
+    closed_addr = closed.getsockname()
+    closed.close()
+    client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    client.bind(("127.0.0.1", 0))
+    client.settimeout(5.0)
+    with sock, client:
+        sock.sendto(b"stale", closed_addr)  # loopback answers port-unreachable before sendto returns
+        assert send_past_refusals(sock, b"reply", client.getsockname()) == {closed_addr}
+        assert client.recv(64) == b"reply"
+        sock.sendto(b"stale", closed_addr)
+        assert send_past_refusals(sock, b"again", closed_addr) == {closed_addr}  # the peer itself is gone
+
+
+def test_replies_left_for_a_departed_client_cost_the_next_one_nothing(emu):
+    """A client leaves with replies still queued; the one after it gets every reply of its own.
+
+    A datagram to a closed port earns an ICMP port-unreachable, and with ``IP_RECVERR`` the
+    socket reports it on its next call, which then sends nothing: sent on, the departed client's
+    replies would cost the next client replies of its own, and cflib waits forever for a lost one.
+    """
+    asked = 0
+    for trial in range(3):
+        gone = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        gone.connect(emu.addr)
+        for k in range(TX_QUEUE + 500):  # more than the downlink queue holds: it is full when the client leaves
+            gone.send(crtp.encode(crtp.LINKCTRL, crtp.LINK_ECHO, (k % 1000).to_bytes(2, "little")))
+        asked += TX_QUEUE + 500
+        assert emu.wait_for(lambda e, n=asked: e.counters.packets >= n, 10)
+        gone.close()
+        dropped = emu.counters.tx_dropped
+        c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        c.connect(emu.addr)
+        c.settimeout(5.0)
+        echoes = []
+        for k in range(100):
+            c.send(crtp.encode(crtp.LINKCTRL, crtp.LINK_ECHO, (1000 + k).to_bytes(2, "little")))
+        for _ in range(100 + 300):  # the link's pings (10 a second) keep coming: 30 s of them means a reply was lost
+            pk = crtp.parse(c.recv(64))
+            if pk and (pk.port, pk.channel) == (crtp.LINKCTRL, crtp.LINK_ECHO):
+                echoes.append(int.from_bytes(pk.data, "little"))
+            if len(echoes) == 100:
+                break
+        assert echoes == list(range(1000, 1100)), trial
+        assert emu.counters.tx_dropped == dropped  # none of the new client's replies was crowded out
+        asked += 100
+        c.close()
+        assert emu.wait_for(lambda e: e.peer is None, 5)
 
 
 def test_back_to_back_cflib_sessions_all_connect(emu):

@@ -171,6 +171,39 @@ def _grow_receive_buffer(sock: socket.socket) -> None:
             continue
 
 
+def refused_addresses(sock: socket.socket) -> set[tuple[str, int]]:
+    """Drain the socket's error queue (``IP_RECVERR``): the addresses that answered port-unreachable."""
+    gone = set()
+    for _ in range(64):
+        try:
+            _, _, _, addr = sock.recvmsg(64, 512, socket.MSG_ERRQUEUE | socket.MSG_DONTWAIT)
+        except (OSError, AttributeError):
+            break
+        gone.add(tuple(addr[:2]))
+    return gone
+
+
+def send_past_refusals(sock: socket.socket, datagram: bytes, addr: tuple[str, int]) -> set[tuple[str, int]]:
+    """Send one datagram; return the addresses found gone on the way (``addr`` among them if it is gone).
+
+    With ``IP_RECVERR`` a port-unreachable earned by an earlier datagram is reported by the
+    socket's next call, and that call sends nothing. Unless the refusal names ``addr`` itself,
+    the datagram is sent again, so that a departed client's replies cost the next client none.
+    """
+    gone: set[tuple[str, int]] = set()
+    for _ in range(4):  # each refusal drains the queue; a few cover refusals that arrive in between
+        try:
+            sock.sendto(datagram, addr)
+            return gone
+        except ConnectionRefusedError:
+            gone |= refused_addresses(sock)
+            if tuple(addr) in gone:
+                return gone
+        except OSError:
+            return gone
+    return gone
+
+
 class CrazyflieEmulator:
     """Emulated Crazyflie on ``udp://host:port`` flying a one-drone World in real time.
 
@@ -389,19 +422,19 @@ class CrazyflieEmulator:
                 datagram, peer = self._tx.get(timeout=0.05)
             except queue.Empty:
                 continue
+            if peer != self.peer:
+                continue  # a reply to a client that has left would only earn a port-unreachable
             now = time.monotonic()
             if next_s > now:
                 time.sleep(next_s - now)
             next_s = max(next_s, now - LINK_BURST * gap_s) + gap_s
             if self._fault(self.faults.close_after_s):
                 continue
-            try:
-                self.sock.sendto(datagram, peer)
+            gone = send_past_refusals(self.sock, datagram, peer)
+            if gone:
+                self._clients_gone(gone)
+            if peer not in gone:
                 self.counters.sent += 1
-            except ConnectionRefusedError:  # an earlier datagram found a closed port
-                self._client_unreachable()
-            except OSError:
-                pass
 
     def _print(self, text: str) -> None:
         """Console text to the client (port 0, 30-byte chunks) and to ``on_event``."""
@@ -423,7 +456,7 @@ class CrazyflieEmulator:
             except TimeoutError:
                 continue
             except ConnectionRefusedError:
-                self._client_unreachable()
+                self._clients_gone(refused_addresses(self.sock))
                 continue
             except OSError:
                 if self._stop.is_set() or self.sock.fileno() < 0:
@@ -437,15 +470,8 @@ class CrazyflieEmulator:
                 with self.lock:
                     self.counters.garbage += 1
 
-    def _client_unreachable(self) -> None:
-        """The kernel reported a destination port unreachable: if it is our client's, it has gone."""
-        gone = set()
-        for _ in range(64):  # drain the error queue; each entry names the address that refused
-            try:
-                _, _, _, addr = self.sock.recvmsg(64, 512, socket.MSG_ERRQUEUE | socket.MSG_DONTWAIT)
-            except (OSError, AttributeError):
-                break
-            gone.add(tuple(addr[:2]))
+    def _clients_gone(self, gone: set[tuple[str, int]]) -> None:
+        """The kernel reported these ports unreachable: if our client's is among them, it has gone."""
         with self.changed:
             if self.peer is not None and tuple(self.peer) in gone:
                 self.link_lost = True
@@ -456,8 +482,18 @@ class CrazyflieEmulator:
     def _release_link(self, why: str) -> None:
         self.peer = None
         self.blocks.clear()
+        self._drop_queued()
         if self.on_event:
             self.on_event(f"LINK: released ({why})")
+
+    def _drop_queued(self) -> None:
+        """Forget the replies waiting to go out: they are a departed client's. Left queued, they would hold
+        the next client's replies back, or crowd them out of a full queue, and cflib waits forever for a lost one."""
+        while True:
+            try:
+                self._tx.get_nowait()
+            except queue.Empty:
+                return
 
     def _datagram(self, data: bytes, peer: tuple[str, int]) -> None:
         if self._fault(self.faults.silent_after_s):
@@ -500,10 +536,9 @@ class CrazyflieEmulator:
         self._waiting.append((self.now(), pk, peer))
         if self.peer is not None and self.now() - self._probed_s > PING_PERIOD_S / 10:
             self._probed_s = self.now()
-            try:
-                self.sock.sendto(bytes([crtp.NULL_HEADER]), self.peer)
-            except OSError:  # an earlier datagram already found the port closed
-                self._client_unreachable()
+            gone = send_past_refusals(self.sock, bytes([crtp.NULL_HEADER]), self.peer)
+            if gone:
+                self._clients_gone(gone)
 
     def _serve_waiting(self) -> None:
         """Give the link to the first waiting newcomer once it is free, and replay its packets in order."""
@@ -528,6 +563,7 @@ class CrazyflieEmulator:
             logging = any(b.period_s is not None for b in self.blocks.values())
             if self.motors or logging or silent < LINK_FREE_AFTER_S:
                 return False
+        self._drop_queued()
         self.peer = peer
         self.link_lost = self._vanished_noted = False
         self.blocks.clear()
