@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from tornadodrone.cli import _printable
@@ -69,6 +69,7 @@ def _copy(run_folder: Path, tmp: Path) -> Path:
 
 @PROPS
 @given(NASTY)
+@example("\ud800")  # a lone surrogate, as JSON's "\ud800" reads: it passed the name check once
 def test_a_scenario_name_is_refused_or_stays_one_folder_inside_the_run(tmp_path, name):
     if scenario_name_problem(name) is not None:
         with pytest.raises(RunFolderError):

@@ -100,6 +100,10 @@ def scenario_name_problem(name: object) -> str | None:
         return "an empty or non-text scenario name"
     if len(name) > MAX_SCENARIO_NAME:
         return f"a scenario name longer than {MAX_SCENARIO_NAME} characters"
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:  # a lone surrogate (JSON's "\ud800"): no file system can name it
+        return f"scenario name {ascii(name)} is not valid Unicode text"
     if name.startswith(".") or any(c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name):
         return (f"scenario name {name!r} is not a plain folder name (no '/', '\\', control characters, "
                 "or a leading '.')")  # fmt: skip
