@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation bundle clean
+.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation tune-baseline bundle clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,16 +24,15 @@ vrpn: setup
 cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
-# Two pytest-xdist workers: many slow tests wait on a subprocess, a socket or a real-time flight, so a
-# second worker uses the time (the pytest process used 63 % of two cores). Three ran the suite in 8:09
-# against 10:00 here, but once left cflib's connect in tests/test_emulator_fuzz.py waiting under the
-# extra load (it now fails after a deadline instead of hanging); PYTEST_WORKERS=3 to try it.
+# Three pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
+# flight, so a third worker uses the time (on a quiet 2-core machine: 10:00 with two, 8:09 with three;
+# the pytest process used 63 % and 76 % of the cores). --durations names the slowest tests in every run.
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).
 # One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
 # BLAS threads on two cores ran about four times slower.
-PYTEST_WORKERS ?= 2
-PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+PYTEST_WORKERS ?= 3
+PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --durations=15
 # The docs site (mkdocs.yml): the pages in docs/ and the API reference from the docstrings. --strict makes a
 # warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
 # mkdocs-material's end-of-life banner, printed on every build.
@@ -50,7 +49,7 @@ test: setup vrpn cflib-examples
 # The inner loop: lint and the tests not marked slow (no VRPN feeder or cflib examples needed).
 test-fast: setup
 	$(BIN)/ruff check tornadodrone tests benchmarks tools
-	env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -m "not slow" -n $(PYTEST_WORKERS)
+	env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -m "not slow" -n 2
 
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
 # a test that waits on a sleep or a wall-clock window instead of an event fails here.
@@ -115,9 +114,8 @@ dry-runs: setup
 
 # What each of the law's gates and tuned terms adds: the bundled agent against itself with one switched
 # back to GuidanceConfig's plain default, 500 episodes of seed 201 per scenario (docs/agent.md#ablation).
-ABLATIONS = no-turn-gate:residual_xy_turn_window_s=0 no-still-gate:residual_xy_still_mps=0,residual_xy_full_mps=0 \
-	full-xy-residual:residual_xy_gain=1 no-settle:settle_speed_mps=null no-speed-step:max_step_speed_s=0 \
-	no-speed-radius:descend_radius_speed_s=0 no-descend-lookahead:descend_lookahead_s=null \
+ABLATIONS = no-turn-gate:residual_xy_turn_window_s=0 full-xy-residual:residual_xy_gain=1 \
+	no-settle:settle_speed_mps=null no-speed-step:max_step_speed_s=0 no-descend-lookahead:descend_lookahead_s=null \
 	lookahead-0.3:lookahead_s=0.3 radius-0.25:descend_radius_m=0.25
 ablation: setup
 	rm -rf runs/ablation
@@ -128,6 +126,12 @@ ablation: setup
 	done
 	$(BIN)/tornado report runs/ablation/* --out runs/ablation/report --format md,csv
 	@echo "table: runs/ablation/report/comparison.md"
+
+# The baseline's crazyflie-pid constants (baseline.crazyflie_pid in every scenario): a coordinate search on
+# tuning seed 7, 300 episodes of SPL, LMPL, CMPL, CTL and CHASE per setting (docs/controllers.md).
+tune-baseline: setup
+	rm -rf runs/tune-baseline
+	$(BIN)/python tools/tune_baseline.py --seed 7 --episodes 300 --out runs/tune-baseline
 
 # Bundle a training run's agent and model card (`tornado train` writes both): make bundle RUN=runs/train-...
 bundle:

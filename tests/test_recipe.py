@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from tornadodrone.cli import app
 from tornadodrone.policy import BUNDLED_POLICY, Agent, PolicyError
-from tornadodrone.policy.recipe import SUCCESS_BARS, finish_run, seeds_markdown, seeds_table
+from tornadodrone.policy.recipe import SUCCESS_BARS, chosen_seed, finish_run, seeds_markdown, seeds_table
 from tornadodrone.policy.train import train
 from tornadodrone.profiles import TABLE_SCENARIOS, parse_profile, resolve_scenarios
 
@@ -94,6 +94,11 @@ def test_seeds_table_says_whether_every_seed_meets_each_bar():
     assert table.loc[table["scenario"] == "CHASE", "seed 2 success_pct"].item() == 94.0
     text = seeds_markdown(table)
     assert "| seed 1 | seed 2 |" in text and "| CHASE | 96.0 % · 3.00 cm | 94.0 % · 3.00 cm | 95 % | no |" in text
+    # the seed meeting more bars is chosen, though another lands more often on average
+    assert chosen_seed({1: _table({"SPL": 0.99, "CHASE": 0.95}), 2: _table({"SPL": 1.0, "CHASE": 0.945})})[0] == 1
+    closer = _table(good).assign(offset_mean_cm=2.5)
+    best, why = chosen_seed({1: _table(good), 2: closer})  # same bars and success: the smaller offset
+    assert best == 2 and why.startswith("seed 2: 2 of 2 bars met") and "2.50 cm" in why
 
 
 def test_law_only_flies_action_zero_and_an_offset_agent_has_no_law():

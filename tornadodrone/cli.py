@@ -850,7 +850,7 @@ def train_cmd(
     results.csv with the success bars, and MODEL_CARD.md. Copy the agent and its card into
     tornadodrone/policies/ to bundle them (`make bundle RUN=...`).
     """
-    from tornadodrone.policy.recipe import seeds_markdown, seeds_table
+    from tornadodrone.policy.recipe import chosen_seed, seeds_markdown, seeds_table
 
     _check_range("--steps", steps, 1, MAX_TRAIN_STEPS)
     _check_range("--seed", seed, 0, SEED_MAX)
@@ -881,9 +881,11 @@ def train_cmd(
         console.print(f"no seeds table without an evaluation (--eval-episodes 0); runs: {out}")
         return
     table = seeds_table(tables)
+    best, why = chosen_seed(tables)
     table.to_csv(out / "seeds.csv", index=False)
-    (out / "seeds.md").write_text(seeds_markdown(table))
+    (out / "seeds.md").write_text(seeds_markdown(table) + f"\nTo bundle: {why}.\n")
     console.print(seeds_markdown(table))
+    console.print(f"to bundle: {why}: make bundle RUN={out / f'seed-{best}'}")
     console.print(f"seeds table: {out / 'seeds.md'}")
 
 

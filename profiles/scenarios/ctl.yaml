@@ -28,7 +28,6 @@ baseline:                  # the section's own constants (the defaults) fly with
   crazyflie_pid:           # replace them under crazyflie-pid: grid-tuned for it on a tuning seed (docs/controllers.md)
     lookahead_s: 0.55      # aim over where the filter puts the pad this far ahead [s]
     descend_radius_m: 0.1  # descend only within this horizontal distance of the pad [m] ...
-    descend_radius_speed_s: 0.0    # ... a fixed radius, not growing with the pad's speed [s]
     descend_lookahead_s: 0.05      # ... measured from the pad this far ahead, not from the aim point [s]
     descend_step_m: 0.15
     final_push_m: 0.2     # below final_height_m, aim this far under the pad top [m]: a shorter ground-effect float

@@ -11,7 +11,8 @@
                             [cm] over the landings, the success bar and whether it is met;
     ``MODEL_CARD.md``       the card, with Hugging Face metadata, from the above and the run's profile.
 
-:func:`seeds_table` puts several runs' ``results.csv`` side by side (``tornado train --seeds N``).
+:func:`seeds_table` puts several runs' ``results.csv`` side by side (``tornado train --seeds N``),
+and :func:`chosen_seed` says which to bundle.
 """
 
 from __future__ import annotations
@@ -216,6 +217,24 @@ def seeds_table(tables: dict[int, pd.DataFrame]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def chosen_seed(tables: dict[int, pd.DataFrame]) -> tuple[int, str]:
+    """The seed to bundle, and why: the most bars met, then the highest mean success, then the smallest mean offset.
+
+    ``tables`` are the runs' own results (evaluation seed :data:`REPORT_SEED`), so the choice never
+    sees the seeds a published comparison is flown on (201-203).
+    """
+
+    def key(seed: int) -> tuple[float, float, float]:
+        t = tables[seed]
+        return (-float(t["meets_bar"].fillna(False).astype(bool).sum()), -float(t["success_pct"].mean()),
+                float(t["offset_mean_cm"].mean()))  # fmt: skip
+
+    best = min(tables, key=key)
+    bars, success, offset = key(best)
+    return best, (f"seed {best}: {-bars:.0f} of {len(tables[best])} bars met, mean success {-success:.2f} %, "
+                  f"mean offset {offset:.2f} cm (evaluation seed {REPORT_SEED})")  # fmt: skip
+
+
 def seeds_markdown(table: pd.DataFrame) -> str:
     """The seeds table as markdown: per seed ``success % · offset cm``; the bar and whether all seeds meet it."""
     seeds = [c.split()[1] for c in table.columns if c.endswith("success_pct")]
@@ -229,4 +248,5 @@ def seeds_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["REPORT_SEED", "SUCCESS_BARS", "TABLE_SCENARIOS", "evaluate_agent", "finish_run", "seeds_table"]
+__all__ = ["REPORT_SEED", "SUCCESS_BARS", "TABLE_SCENARIOS", "chosen_seed", "evaluate_agent", "finish_run",
+           "seeds_table"]
