@@ -24,9 +24,6 @@ from tornadodrone.policy import Agent, PolicyError
 from tornadodrone.policy.actor import MlpActor
 from tornadodrone.policy.agent import training_meta
 from tornadodrone.profiles import (
-    RETIRED_LAW_FIELDS,
-    BaselineConfig,
-    BaselineTuning,
     EnvConfig,
     GuidanceConfig,
     PadConfig,
@@ -89,21 +86,22 @@ def test_the_step_cap_grows_with_the_pad_speed_above_its_floor():
     np.testing.assert_allclose(np.linalg.norm(guidance_target(far, pad, vel, growing) - far, axis=1)[1:], 0.78)
 
 
-def test_retired_law_fields_load_at_their_no_effect_value_and_are_refused_at_any_other(tmp_path):
-    old = {"lookahead_s": 0.5, **RETIRED_LAW_FIELDS}  # as files before the fields went wrote them
-    g = GuidanceConfig.model_validate(old)
-    assert g == GuidanceConfig(lookahead_s=0.5) and not RETIRED_LAW_FIELDS.keys() & g.model_dump().keys()
-    assert BaselineConfig.model_validate({"descend_radius_speed_s": 0.0}) == BaselineConfig()
-    assert BaselineTuning.model_validate({"descend_radius_speed_s": None}) == BaselineTuning()
-    with pytest.raises(ValueError, match="descend_radius_speed_s is no longer part of the guidance law"):
-        Profile.model_validate({"baseline": {"crazyflie_pid": {"descend_radius_speed_s": 1.0}}})
-    # an actor file written with the still-pad gate on is refused in one line, naming the field
-    meta = training_meta(residual_profile()) | {"guidance": json.dumps({**old, "residual_xy_still_mps": 0.1})}
-    path = tmp_path / "gated.safetensors"
-    MlpActor([(np.ones((8, 15)), np.zeros(8)), (np.ones((3, 8)), np.zeros(3))], meta).save(path)
-    with pytest.raises(PolicyError, match="residual_xy_still_mps is no longer") as exc:
-        Agent.load(path)
-    assert "\n" not in str(exc.value)
+def test_descend_radius_grows_with_the_pad_speed():
+    fixed = GuidanceConfig(lookahead_s=0.0, descend_radius_m=0.25)
+    growing = fixed.model_copy(update={"descend_radius_speed_s": 0.45})
+    drone = np.array([[0.0, 0.0, 0.85], [0.0, 0.0, 0.85]])  # at the approach height, 0.35 m above the top
+    pad = np.array([[0.35, 0.0, 0.5], [0.35, 0.0, 0.5]])  # 0.35 m ahead: outside the fixed 0.25 m
+    vel = np.array([[0.0, 0.0, 0.0], [0.0, 0.3, 0.0]])  # the second pad moves at 0.3 m/s: radius 0.385 m
+    t_fixed, t_growing = guidance_target(drone, pad, vel, fixed), guidance_target(drone, pad, vel, growing)
+    assert t_fixed[1, 2] == pytest.approx(0.85)  # fixed radius: holds the approach height
+    assert t_growing[0, 2] == pytest.approx(t_fixed[0, 2])  # a still pad: no change
+    assert t_growing[1, 2] < 0.85 - 0.05  # the moving pad: descending
+    above = growing.model_copy(update={"descend_radius_speed_above_mps": 0.3})  # counts only speed over 0.3 m/s
+    assert guidance_target(drone, pad, vel, above)[1, 2] == pytest.approx(0.85)
+    faster = vel * 2  # 0.6 m/s: 0.25 + 0.45 * 0.3 = 0.385 m
+    assert guidance_target(drone, pad, faster, above)[1, 2] < 0.85 - 0.05
+    default = GuidanceConfig()
+    assert default.descend_radius_speed_s == 0.0 and default.descend_radius_speed_above_mps == 0.0  # old files
 
 
 def test_descend_lookahead_measures_the_radius_from_the_pad_not_the_aim_point():
@@ -146,24 +144,68 @@ def test_residual_target_is_the_guidance_target_plus_the_scaled_action():
         action_target(m.drone_pos, action, 0.15, "residual")
 
 
-def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_path):
-    g = GuidanceConfig(residual_xy_gain=0.5)
+def test_horizontal_residual_is_off_over_a_still_pad_and_the_file_carries_the_gate(tmp_path):
+    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15)
+    drone = np.zeros((4, 3))
+    drone[:, 2] = 0.3
+    raw = np.zeros((4, 15))
+    raw[:, 9:12] = -drone  # the pad at the origin, relative to the drone
+    raw[:, 12] = [0.0, 0.05, 0.1, 0.4]  # pad x velocity [m/s] relative to the still drone
+    pad_vel = raw[:, 12:15].copy()
+    base = guidance_target(drone, np.zeros((4, 3)), pad_vel, g)
+    residual = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, g) - base
+    np.testing.assert_allclose(residual[:, 0], [0.0, 0.0, 0.05, 0.1], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 1], residual[:, 0], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 2], 0.1, atol=1e-12)  # z keeps all of it
+    # the defaults keep the whole scale at every speed, as files without the fields had
+    full = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, GuidanceConfig())
+    np.testing.assert_allclose(full - guidance_target(drone, np.zeros((4, 3)), pad_vel, GuidanceConfig()), 0.1)
+    prof = residual_profile(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15)
+    zero_actor(prof).save(tmp_path / "a.safetensors")
+    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_full_mps == 0.15
+
+
+def _full_negative_residual(g: GuidanceConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Three drones 0.3 m over a pad at the origin moving at 0, 0.1 and 0.4 m/s (still, half-way up a
+    0.05-0.15 m/s gate, moving): their positions, raw observations, and the target move of action -1."""
     drone = np.zeros((3, 3))
     drone[:, 2] = 0.3
     raw = np.zeros((3, 15))
-    raw[:, 9:12] = -drone  # the pad at the origin, relative to the drone
-    raw[:, 12] = [0.0, 0.1, 0.4]  # pad x velocity [m/s] relative to the still drone
+    raw[:, 9:12] = -drone
+    raw[:, 12] = [0.0, 0.1, 0.4]
     base = guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15].copy(), g)
-    residual = action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
-    np.testing.assert_allclose(residual[:, :2], -0.05, atol=1e-12)  # the gain at every pad speed
+    return drone, raw, action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
+
+
+def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_path):
+    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_xy_gain=0.5)
+    drone, raw, residual = _full_negative_residual(g)
+    np.testing.assert_allclose(residual[:, 0], [0.0, -0.025, -0.05], atol=1e-12)
     np.testing.assert_allclose(residual[:, 2], -0.1, atol=1e-12)  # z keeps all of action_scale_m
-    full = action_target(drone, np.ones((3, 3)), 0.1, "residual", raw, GuidanceConfig())
-    np.testing.assert_allclose(full - guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15], GuidanceConfig()), 0.1)
+    # without a gate the gain holds at every speed
+    ungated = GuidanceConfig(residual_xy_gain=0.7)
+    moved = action_target(drone, np.ones((3, 3)), 0.1, "residual", raw, ungated)
+    np.testing.assert_allclose(moved[:, :2] - guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15], ungated)[:, :2],
+                               0.07, atol=1e-12)  # fmt: skip
     with pytest.raises(ValueError, match="residual_xy_gain"):
         GuidanceConfig(residual_xy_gain=1.5)
     prof = residual_profile(residual_xy_gain=0.5)
     zero_actor(prof).save(tmp_path / "a.safetensors")
     assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_gain == 0.5
+
+
+def test_the_height_residual_softens_over_a_still_pad_only_and_the_file_carries_it(tmp_path):
+    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=0.3)
+    _, _, residual = _full_negative_residual(g)
+    np.testing.assert_allclose(residual[:, 2], [-0.03, -0.065, -0.1], atol=1e-12)
+    np.testing.assert_allclose(residual[:, 0], [0.0, -0.05, -0.1], atol=1e-12)  # x and y as without it
+    with pytest.raises(ValueError, match="still-pad gate"):
+        GuidanceConfig(residual_z_still_gain=0.5)  # no gate: no still pad to soften it on
+    with pytest.raises(ValueError, match="residual_z_still_gain"):
+        GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=-0.1)
+    prof = residual_profile(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=0.3)
+    zero_actor(prof).save(tmp_path / "a.safetensors")
+    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_z_still_gain == 0.3
 
 
 def test_the_law_lets_a_swinging_drone_settle_over_a_still_pad_before_it_descends(tmp_path):
@@ -217,14 +259,17 @@ def test_the_baseline_flies_the_same_guidance_law():
 
 
 def test_the_baseline_pushes_deeper_leads_fast_pads_and_settles_on_crazyflie_pid_only():
-    for scenario in [*resolve_scenarios("all"), *resolve_scenarios("chase"), *resolve_scenarios("chase-wd-8500")]:
+    tunings = set()
+    for scenario in [*resolve_scenarios("table"), *resolve_scenarios("unseen")]:
         prof = load_profile(scenario)
         assert prof.env.controller == "crazyflie-pid"
-        # round 10's push and round 11's growing step cap (the scenarios' baseline.crazyflie_pid)
-        assert (prof.baseline.final_push_m, prof.baseline.max_step_m, prof.baseline.max_step_speed_s) == (0.2, 0.3, 0.8)
-        assert prof.baseline.settle_speed_mps == 0.3  # round 13's settle over a still pad
+        tunings.add(tuple(sorted(prof.baseline.crazyflie_pid.model_dump(exclude_none=True).items())))
+        # make tune-baseline's deep push, step cap growing with the pad's speed and settle over a still pad
+        assert (prof.baseline.final_push_m, prof.baseline.max_step_m, prof.baseline.max_step_speed_s) == (0.3, 0.3, 1.0)
+        assert prof.baseline.settle_speed_mps == 0.1
         dsl = with_controller(prof, "dsl").baseline  # dsl keeps the section's own
         assert (dsl.final_push_m, dsl.max_step_m, dsl.max_step_speed_s, dsl.settle_speed_mps) == (0.05, 0.3, 0.0, None)
+    assert len(tunings) == 1  # one tuning, in every scenario
 
 
 def test_a_zero_residual_agent_lands_like_the_guidance_law_and_records_its_mode(tmp_path):
@@ -265,7 +310,7 @@ def test_an_old_actor_file_acts_in_offset_mode(tmp_path):
         ({"action_mode": "teleport"}, "action_mode"),
         ({"guidance": "{not json"}, "guidance is not JSON"),
         ({"guidance": json.dumps({"lookahead_s": -1})}, "guidance"),
-        ({"guidance": json.dumps({"residual_xy_turn_still_mps": 0.3})}, "residual_xy_turn_full_mps .* at least"),
+        ({"guidance": json.dumps({"residual_xy_still_mps": 0.1})}, "residual_xy_full_mps .* at least"),
     ],
 )
 def test_a_bad_action_contract_is_refused_in_one_line(tmp_path, change, match):

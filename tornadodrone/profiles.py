@@ -305,33 +305,10 @@ Controller = Literal["dsl", "crazyflie-pid"]
 ActionMode = Literal["offset", "residual"]
 
 
-# The guidance law's field types, shared by the agent's guidance and the baseline.
-
-# Fields earlier laws had and this one does not, each with the value at which it did nothing: the
-# still-pad gate on the residual (the turn gate already keeps it off over a still pad) and a descend
-# radius growing with the pad's speed; neither changed an offset or a success rate by more than its
-# interval (docs/agent.md#ablation). Actor files and profiles written with them still load when they
-# hold that value (the field is dropped); any other value is refused.
-RETIRED_LAW_FIELDS = {"residual_xy_still_mps": 0.0, "residual_xy_full_mps": 0.0, "residual_z_still_gain": 1.0,
-                      "descend_radius_speed_s": 0.0, "descend_radius_speed_above_mps": 0.0}  # fmt: skip
-
-
-class _LawFields(_Strict):
-    """A guidance law's constants: the retired fields are dropped at their do-nothing value, refused at any other."""
-
-    @model_validator(mode="before")
-    @classmethod
-    def _drop_retired(cls, data: Any) -> Any:
-        if not isinstance(data, dict) or not RETIRED_LAW_FIELDS.keys() & data.keys():
-            return data
-        data = dict(data)
-        for name in sorted(RETIRED_LAW_FIELDS.keys() & data.keys()):
-            value, neutral = data.pop(name), RETIRED_LAW_FIELDS[name]
-            if value is not None and value != neutral:
-                raise ValueError(f"{name} is no longer part of the guidance law; only {neutral:g} (no effect) "
-                                 f"is accepted, got {value!r}")  # fmt: skip
-        return data
-
+# The guidance law's speed terms (descend radius, step cap), shared by the agent's guidance and the baseline.
+RadiusPerSpeed = Annotated[
+    float, Field(ge=0, le=60, description="the radius grows by this times the pad's horizontal speed (0: fixed radius)")
+]
 SpeedFloor = Annotated[float, Field(ge=0, le=100, description="... counting only the speed above this [m/s]")]
 DescendLookahead = Annotated[
     float | None,
@@ -352,12 +329,13 @@ StepPerSpeed = Annotated[
 ]
 
 
-class GuidanceConfig(_LawFields):
+class GuidanceConfig(_Strict):
     """The guidance law a ``residual`` action is added to: the baseline's, fed by the observation.
 
     Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
-    within ``descend_radius_m`` of where it will be ``descend_lookahead_s`` ahead (unset: the aim
-    point); push down below ``final_height_m``, to ``final_push_m`` under the pad top (the
+    within ``descend_radius_m`` (plus ``descend_radius_speed_s`` times the pad's speed above
+    ``descend_radius_speed_above_mps``) of where it will be ``descend_lookahead_s`` ahead (unset:
+    the aim point); push down below ``final_height_m``, to ``final_push_m`` under the pad top (the
     deeper the push, the shorter the ground-effect float before touchdown); step at most
     ``max_step_m`` plus ``max_step_speed_s`` times the pad's speed above
     ``max_step_speed_above_mps`` (the firmware's position loop
@@ -371,14 +349,22 @@ class GuidanceConfig(_LawFields):
     are a plain law for the firmware PID, not a tuned one (the scenarios' ``baseline.crazyflie_pid``
     holds the baseline's tuned constants).
 
-    The ``residual_*`` fields shape the residual, not the law. Its x and y parts are scaled by
-    ``residual_xy_gain``, and once more by the turn gate
-    (``residual_xy_turn_*``; off by default and in older files): by how much the pad's estimated
-    horizontal velocity changed within the last ``residual_xy_turn_window_s``, 0 at or below
-    ``residual_xy_turn_still_mps``, 1 from ``residual_xy_turn_full_mps`` on. On a straight run or
-    over a still pad the law's constant-velocity prediction is already right and the residual only
-    adds spread; after a turn it is what lands the pad. The gate needs memory, so whoever maps
-    actions keeps a :class:`tornadodrone.env.action.PadTurnMemory`. The z part has the full scale.
+    The ``residual_*`` fields shape the residual, not the law: its x and y parts are scaled by 0 at or
+    below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to
+    ``residual_xy_gain`` at ``residual_xy_full_mps`` (measured on the bundled network: its
+    horizontal residual costs 1 cm on a still pad and is what lands the moving ones; at
+    half its trained scale it lands the bundled network's chases at 1.79 cm instead of 2.57, 200
+    episodes, seed 7). Its z part is scaled by ``residual_z_still_gain`` at or below the same still
+    speed, rising linearly to 1 at the full speed (measured: the bundled network's height residual
+    hurries a still pad down). The defaults (0, 0, 1, 1) keep the full scale at every speed, as
+    files before them had.
+
+    The turn gate (``residual_xy_turn_*``; off by default and in older files) scales the x
+    and y residual once more, by how much the pad's estimated horizontal velocity changed within the
+    last ``residual_xy_turn_window_s``: 0 at or below ``residual_xy_turn_still_mps``, 1 from
+    ``residual_xy_turn_full_mps`` on. On a straight run the law's constant-velocity prediction is
+    already right and the residual only adds spread; after a turn it is what lands the pad. It needs
+    memory, so whoever maps actions keeps a :class:`tornadodrone.env.action.PadTurnMemory`.
     """
 
     lookahead_s: float = Field(0.3, ge=0, le=60, description="aim where the pad will be this far ahead")
@@ -387,14 +373,25 @@ class GuidanceConfig(_LawFields):
     max_step_speed_above_mps: SpeedFloor = 0.0
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.25, gt=0, le=10, description="descend only within this horizontal error")
+    descend_radius_speed_s: RadiusPerSpeed = 0.0
+    descend_radius_speed_above_mps: SpeedFloor = 0.0
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.15, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down")
     final_push_m: FinalPush = 0.05
     settle_speed_mps: SettleSpeed = None
     settle_still_below_mps: StillPadSpeed = 0.1
+    residual_xy_still_mps: float = Field(
+        0.0, ge=0, le=100, description="at or below this estimated pad speed the residual moves the target only in z"
+    )
+    residual_xy_full_mps: float = Field(
+        0.0, ge=0, le=100, description="from this pad speed on the residual has all of its x and y scale"
+    )
     residual_xy_gain: float = Field(
         1.0, ge=0, le=1, description="the x and y residual's scale, as a fraction of action_scale_m"
+    )
+    residual_z_still_gain: float = Field(
+        1.0, ge=0, le=1, description="the z residual's scale at or below residual_xy_still_mps (1 from the full speed)"
     )
     residual_xy_turn_window_s: float = Field(
         0.0, ge=0, le=10, description="the turn gate's memory: how far back a change of pad velocity counts (0: off)"
@@ -408,9 +405,15 @@ class GuidanceConfig(_LawFields):
 
     @model_validator(mode="after")
     def _gate_rises(self) -> GuidanceConfig:
+        if self.residual_xy_full_mps < self.residual_xy_still_mps:
+            raise ValueError(f"residual_xy_full_mps ({self.residual_xy_full_mps}) must be at least "
+                             f"residual_xy_still_mps ({self.residual_xy_still_mps})")  # fmt: skip
         if self.residual_xy_turn_full_mps < self.residual_xy_turn_still_mps:
             raise ValueError(f"residual_xy_turn_full_mps ({self.residual_xy_turn_full_mps}) must be at least "
                              f"residual_xy_turn_still_mps ({self.residual_xy_turn_still_mps})")  # fmt: skip
+        if self.residual_z_still_gain != 1 and self.residual_xy_full_mps <= 0:
+            raise ValueError("residual_z_still_gain needs the still-pad gate: set residual_xy_still_mps and "
+                             "residual_xy_full_mps")  # fmt: skip
         return self
 
 
@@ -509,7 +512,7 @@ class EnvConfig(_Strict):
         return int(round(self.episode_s * self.policy_hz))
 
 
-class BaselineTuning(_LawFields):
+class BaselineTuning(_Strict):
     """Baseline constants tuned for one onboard controller (a grid on a tuning seed); unset: the section's."""
 
     lookahead_s: float | None = Field(None, ge=0, le=60)
@@ -517,6 +520,8 @@ class BaselineTuning(_LawFields):
     max_step_speed_s: StepPerSpeed | None = None
     max_step_speed_above_mps: SpeedFloor | None = None
     descend_radius_m: float | None = Field(None, gt=0, le=10)
+    descend_radius_speed_s: RadiusPerSpeed | None = None
+    descend_radius_speed_above_mps: SpeedFloor | None = None
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float | None = Field(None, gt=0, le=10)
     final_push_m: FinalPush | None = None
@@ -524,7 +529,7 @@ class BaselineTuning(_LawFields):
     settle_still_below_mps: StillPadSpeed | None = None
 
 
-class BaselineConfig(_LawFields):
+class BaselineConfig(_Strict):
     """The EKF + PID baseline: a constant-velocity Kalman filter on the pad, the PID flies over it."""
 
     accel_noise_mps2: float = Field(1.0, gt=0, le=1000, description="KF process noise: white acceleration sigma")
@@ -535,6 +540,8 @@ class BaselineConfig(_LawFields):
     max_step_speed_above_mps: SpeedFloor = 0.0
     approach_height_m: float = Field(0.35, gt=0, le=10, description="height above the pad top while closing in")
     descend_radius_m: float = Field(0.2, gt=0, le=10, description="descend only within this horizontal error")
+    descend_radius_speed_s: RadiusPerSpeed = 0.0
+    descend_radius_speed_above_mps: SpeedFloor = 0.0
     descend_lookahead_s: DescendLookahead = None
     descend_step_m: float = Field(0.25, gt=0, le=10, description="target this far below the drone while descending")
     final_height_m: float = Field(0.08, gt=0, le=10, description="below this height above the pad, push down to land")

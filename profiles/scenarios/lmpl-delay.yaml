@@ -23,11 +23,12 @@ evaluation:
   episodes: 100
   seed: 1
 baseline:                  # the section's own constants (the defaults) fly with dsl
-  crazyflie_pid:           # replace them under crazyflie-pid: grid-tuned for it on a tuning seed (docs/controllers.md)
+  crazyflie_pid:           # replace them under crazyflie-pid: tuned on a tuning seed (make tune-baseline)
     lookahead_s: 0.55      # aim over where the filter puts the pad this far ahead [s]
-    descend_radius_m: 0.1  # descend only within this horizontal distance of the pad [m] ...
+    descend_radius_m: 0.08  # descend only within this horizontal distance of the pad [m] ...
+    descend_radius_speed_s: 0.0    # ... a fixed radius, not growing with the pad's speed [s]
     descend_lookahead_s: 0.05      # ... measured from the pad this far ahead, not from the aim point [s]
-    descend_step_m: 0.15
-    final_push_m: 0.2     # below final_height_m, aim this far under the pad top [m]: a shorter ground-effect float
-    max_step_speed_s: 0.8 # step cap 0.3 m + this x pad speed [s]: the firmware PID trails its target by ~0.5 s x speed
-    settle_speed_mps: 0.3 # over a still pad, descend only once slower than this relative to it [m/s]
+    descend_step_m: 0.2
+    final_push_m: 0.3     # below final_height_m, aim this far under the pad top [m]: a shorter ground-effect float
+    max_step_speed_s: 1.0 # step cap 0.3 m + this x pad speed [s]: the firmware PID trails its target by ~0.5 s x speed
+    settle_speed_mps: 0.1 # over a still pad, descend only once slower than this relative to it [m/s]

@@ -7,11 +7,12 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
 * ``residual``: ``target = guidance + f * action_scale_m * clip(action, -1, 1)``, where
   ``guidance`` is the baseline's guidance law (:func:`guidance_target`) applied to what the
   observation already holds: the measured pad position and the pad-velocity estimate, and
-  ``f`` is 1 in z and, in x and y, ``residual_xy_gain`` times the turn gate
-  (:func:`residual_xy_turn_fraction`, off unless set), which keeps the horizontal residual off
-  while the pad runs straight or stands still. Action 0 flies the guidance law; the agent learns
-  the correction. The law's settle rule (:func:`settle_hold`) applies last, to the sum, with the
-  observation's drone velocity.
+  ``f`` (per axis: :func:`residual_xy_fraction` in x and y, :func:`residual_z_fraction` in z;
+  1 unless the guidance constants say otherwise) keeps the horizontal residual off over a still
+  pad, sets its scale, and can soften the height residual there; the turn gate
+  (:func:`residual_xy_turn_fraction`, off unless set) also keeps it off while the pad runs
+  straight. Action 0 flies the guidance law; the agent learns the correction. The law's settle
+  rule (:func:`settle_hold`) applies last, to the sum, with the observation's drone velocity.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
 actions through :func:`action_target`; with the turn gate on, each keeps a :class:`PadTurnMemory`
@@ -39,6 +40,8 @@ class GuidanceConstants(Protocol):
     max_step_speed_above_mps: float
     approach_height_m: float
     descend_radius_m: float
+    descend_radius_speed_s: float
+    descend_radius_speed_above_mps: float
     descend_lookahead_s: float | None
     descend_step_m: float
     final_height_m: float
@@ -52,7 +55,8 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     """The baseline's guidance law: where to put the PID target, given an estimate of the pad.
 
     Over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m`` above it;
-    within ``descend_radius_m`` horizontally of the pad ``descend_lookahead_s`` ahead
+    within ``descend_radius_m + descend_radius_speed_s * max(0, |pad xy velocity| -
+    descend_radius_speed_above_mps)`` horizontally of the pad ``descend_lookahead_s`` ahead
     (unset: of the aim point), ``descend_step_m`` below the drone, and below ``final_height_m``
     ``final_push_m`` under the pad top. The step from the drone is capped at ``max_step_m +
     max_step_speed_s * max(0, |pad xy velocity| - max_step_speed_above_mps)``. (A drone chasing
@@ -76,7 +80,8 @@ def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps:
     pad_z = pad_pos_m[:, 2]
     descend_z = np.where(height < g.final_height_m, pad_z - g.final_push_m, drone_pos_m[:, 2] - g.descend_step_m)
     pad_speed_mps = np.linalg.norm(pad_vel_mps[:, :2], axis=1)
-    z = np.where(dist_xy < g.descend_radius_m, descend_z, pad_z + g.approach_height_m)
+    radius = _grown(g.descend_radius_m, g.descend_radius_speed_s, pad_speed_mps, g.descend_radius_speed_above_mps)
+    z = np.where(dist_xy < radius, descend_z, pad_z + g.approach_height_m)
     target = np.column_stack([pad[:, :2], z])
     step = target - drone_pos_m
     norm = np.linalg.norm(step, axis=1, keepdims=True)
@@ -205,14 +210,26 @@ def action_target(
     pad_pos = pos2 + raw2[:, _PAD_REL_POS]
     pad_vel = pad_velocity(raw2)
     base = guidance_target(pos2, pad_pos, pad_vel, guidance)
-    fraction = np.ones_like(base)
-    fraction[:, :2] = guidance.residual_xy_gain
+    pad_speed_mps = np.linalg.norm(pad_vel[:, :2], axis=1)
+    fraction = np.empty_like(base)
+    fraction[:, :2] = residual_xy_fraction(pad_speed_mps, guidance)[:, None]
     if guidance.residual_xy_turn_window_s > 0:
         if pad_turn_mps is None:
             raise ValueError("the turn gate needs the pad's velocity change (a PadTurnMemory's update)")
         fraction[:, :2] *= residual_xy_turn_fraction(np.reshape(pad_turn_mps, -1), guidance)[:, None]
+    fraction[:, 2] = residual_z_fraction(pad_speed_mps, guidance)
     target = settle_hold(base + fraction * np.atleast_2d(offset), pos2, raw2[:, _VEL], pad_pos, pad_vel, guidance)
     return target.reshape(np.shape(pos_m))
+
+
+def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
+    """Fraction (n,) of ``action_scale_m`` the x and y residual has at ``pad_speed_mps`` (n,) [m/s].
+
+    0 at or below ``residual_xy_still_mps``, ``residual_xy_gain`` from ``residual_xy_full_mps`` on
+    (which ``GuidanceConfig`` keeps at or above it), linear between; both speeds 0, the default:
+    ``residual_xy_gain`` everywhere.
+    """
+    return guidance.residual_xy_gain * _moving(pad_speed_mps, guidance)
 
 
 def residual_xy_turn_fraction(pad_turn_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
@@ -228,6 +245,23 @@ def residual_xy_turn_fraction(pad_turn_mps: np.ndarray, guidance: GuidanceConfig
     if guidance.residual_xy_turn_window_s <= 0:
         return np.ones_like(pad_turn_mps, dtype=float)
     return _ramp(pad_turn_mps, guidance.residual_xy_turn_still_mps, guidance.residual_xy_turn_full_mps)
+
+
+def residual_z_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
+    """Fraction (n,) of ``action_scale_m`` the z residual has at ``pad_speed_mps`` (n,) [m/s].
+
+    ``residual_z_still_gain`` at or below ``residual_xy_still_mps``, 1 from ``residual_xy_full_mps``
+    on, linear between (the horizontal residual's gate); 1 everywhere by default.
+    """
+    still_gain = guidance.residual_z_still_gain
+    return still_gain + (1.0 - still_gain) * _moving(pad_speed_mps, guidance)
+
+
+def _moving(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
+    """(n,) in [0, 1]: how far ``pad_speed_mps`` is through the residual's still-to-full gate (1 if unset)."""
+    if guidance.residual_xy_full_mps <= 0:
+        return np.ones_like(pad_speed_mps, dtype=float)
+    return _ramp(pad_speed_mps, guidance.residual_xy_still_mps, guidance.residual_xy_full_mps)
 
 
 def _ramp(value: np.ndarray, still: float, full: float) -> np.ndarray:
