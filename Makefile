@@ -37,13 +37,15 @@ PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dis
 # warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
 # mkdocs-material's end-of-life banner, printed on every build.
 MKDOCS := env NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q -d build/site
-# numba caches the compiled physics kernel beside the sources; a one-episode eval compiles it once
-# here (about 27 s of CPU in a fresh clone) rather than in each worker at once.
+# numba caches the compiled physics kernels beside the sources; two evals compile them once here rather
+# than in each worker at once: one episode the serial kernel (about 30 s of CPU in a fresh clone),
+# 256 episodes the parallel one that batches of 256 drones or more use (about 45 s more).
 test: setup vrpn cflib-examples
 	$(BIN)/ruff check tornadodrone tests benchmarks tools
 	$(MKDOCS)
-	rm -rf build/numba-warm
+	rm -rf build/numba-warm build/numba-warm-parallel
 	$(BIN)/tornado -q eval --scenario table --episodes 1 --seed 1 --out build/numba-warm
+	$(BIN)/tornado -q eval --scenario spl --episodes 256 --seed 1 --out build/numba-warm-parallel
 	$(PYTEST)
 
 # The inner loop: lint and the tests not marked slow (no VRPN feeder or cflib examples needed).

@@ -21,6 +21,10 @@ REFERENCE = Path(__file__).parent / "data" / "reference_ideal.csv"
 PROFILES = Path(__file__).parent.parent / "profiles" / "scenarios"
 SCENARIOS = ("spl", "lmpl", "ctl")
 COLUMNS = ["outcome", "touchdown_offset_cm", "touchdown_speed_mps", "time_to_land_s", "velocity_snap_mps"]
+# The baseline's crazyflie-pid constants the reference was flown with: fixed here, so that re-tuning the
+# scenarios' baseline (make tune-baseline) leaves this a check of the world alone.
+REFERENCE_BASELINE = {"lookahead_s": 0.55, "descend_radius_m": 0.1, "descend_lookahead_s": 0.05, "descend_step_m": 0.15,
+                      "final_push_m": 0.2, "max_step_speed_s": 0.8, "settle_speed_mps": 0.3}  # fmt: skip
 
 
 def reference_episodes(episodes: int = 12, seed: int = 1) -> pd.DataFrame:
@@ -29,7 +33,8 @@ def reference_episodes(episodes: int = 12, seed: int = 1) -> pd.DataFrame:
         data = load_profile(PROFILES / f"{name}.yaml").model_dump(mode="json", exclude_unset=True)
         data["env"]["realism"] = "ideal"
         profile = parse_profile(data)
-        r = run_scenario(profile, lambda n, dt, p=profile: EkfPidBaseline(n, dt, p.baseline), episodes, seed)
+        baseline = profile.baseline.model_copy(update=REFERENCE_BASELINE)
+        r = run_scenario(profile, lambda n, dt, b=baseline: EkfPidBaseline(n, dt, b), episodes, seed)
         rows.append(r.episodes[COLUMNS].assign(scenario=name))
     return pd.concat(rows, ignore_index=True)
 
