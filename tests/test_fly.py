@@ -6,6 +6,7 @@ Tests synchronise on events (the flight's printed event lines, the run folder), 
 import json
 import os
 import queue
+import re
 import signal
 import socket
 import struct
@@ -137,7 +138,9 @@ def test_unreachable_crazyflie_fails_at_the_connect_deadline(actor, tmp_path):
 def test_low_battery_refuses_to_fly(actor, tmp_path):
     with pytest.raises(FlightError) as exc:
         fly_profile(profile(faults={"low_battery": True}), actor, tmp_path)
-    assert exc.value.exit_code is ExitCode.BATTERY and "3.60 V" in str(exc.value)
+    assert exc.value.exit_code is ExitCode.BATTERY and "below 3.70 V" in str(exc.value)
+    # the emulator's 3.6 V with pm.vbat's white noise (6 mV): which sample the check reads depends on timing
+    assert abs(float(re.search(r"battery (\d+\.\d+) V", str(exc.value)).group(1)) - 3.6) <= 0.03
     assert "armed" not in [w for _, w in summary(tmp_path)["events"]]
 
 
