@@ -47,5 +47,5 @@ def test_cflib_flies_the_emulator(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     lines = res.stdout.splitlines()
     assert lines[0].startswith("connected to udp://") and lines[1].startswith("hovering at z = ")
-    assert float(lines[1].split("= ")[1].split()[0]) > 0.45  # the log said it got there
+    assert float(lines[1].split("= ")[1].split()[0]) >= 0.45  # the log said it got past 0.45 m (printed to 1 mm)
     assert lines[2].startswith("landed at z = "), res.stdout[-2000:]
