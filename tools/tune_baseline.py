@@ -51,6 +51,11 @@ def beats(trial: Score, held: Score, tolerance: int) -> bool:
     return more > tolerance or (abs(more) <= tolerance and trial[1] < held[1])
 
 
+def setting_key(setting: Setting) -> tuple:
+    """A setting as a hashable key, the same whatever order its constants were given in."""
+    return tuple(sorted(setting.items(), key=lambda kv: kv[0]))
+
+
 def coordinate_search(score: Callable[[Setting], Score], start: Setting, candidates: dict[str, list],
                       passes: int, tolerance: int = 0) -> tuple[Setting, dict[tuple, Score]]:  # fmt: skip
     """The best setting found by changing one constant at a time, and every setting scored on the way.
@@ -61,7 +66,7 @@ def coordinate_search(score: Callable[[Setting], Score], start: Setting, candida
     seen: dict[tuple, Score] = {}
 
     def scored(setting: Setting) -> Score:
-        key = tuple(sorted(setting.items(), key=lambda kv: kv[0]))
+        key = setting_key(setting)
         if key not in seen:
             seen[key] = score(setting)
         return seen[key]
@@ -120,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         return landed, offset
 
     best, seen = coordinate_search(score, start, CANDIDATES, args.passes, args.tolerance)
-    landed, offset = seen[tuple(sorted(best.items(), key=lambda kv: kv[0]))]
+    landed, offset = seen[setting_key(best)]
     print(f"\nstart:  {start}\nchosen: {best} ({landed} landed, {offset:.3f} cm; seed {args.seed}, "
           f"{args.episodes} episodes per scenario, {len(seen)} settings)\n")  # fmt: skip
     print(yaml.safe_dump({"baseline": {"crazyflie_pid": best}}, sort_keys=False), end="")
