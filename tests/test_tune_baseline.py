@@ -42,3 +42,8 @@ def test_every_candidate_is_a_valid_baseline_constant():
             BaselineTuning.model_validate({name: value})
     with pytest.raises(ValueError):
         BaselineTuning.model_validate({"lookahead_s": -1})
+
+
+def test_a_scenario_with_no_landing_adds_nothing_to_the_mean_offset():
+    rows = [{"landed": 3, "offset_cm": 2.0}, {"landed": 1, "offset_cm": 6.0}, {"landed": 0, "offset_cm": float("nan")}]
+    assert tune.total(rows) == (4, 3.0)  # its NaN mean offset would have made every comparison false

@@ -99,6 +99,13 @@ def _fly(profiles: list[Profile], setting: Setting, episodes: int, seed: int) ->
     return rows
 
 
+def total(rows: list[dict]) -> Score:
+    """Landings over the scenarios, and the mean offset over those landings (a scenario with none adds none)."""
+    landed = sum(r["landed"] for r in rows)
+    offset = sum(r["offset_cm"] * r["landed"] for r in rows if r["landed"]) / max(landed, 1)
+    return landed, offset
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=7, help="tuning seed (not a published table's)")
@@ -115,8 +122,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def score(setting: Setting) -> Score:
         rows = _fly(profiles, setting, args.episodes, args.seed)
-        landed = sum(r["landed"] for r in rows)
-        offset = sum(r["offset_cm"] * r["landed"] for r in rows) / max(landed, 1)
+        landed, offset = total(rows)
         trials.append({**setting, "landed": landed, "episodes": args.episodes * len(rows), "offset_cm": offset,
                        **{f"{r['scenario']} landed": r["landed"] for r in rows},
                        **{f"{r['scenario']} offset_cm": r["offset_cm"] for r in rows}})  # fmt: skip
