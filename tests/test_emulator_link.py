@@ -93,11 +93,11 @@ def test_a_refusal_for_an_earlier_datagram_does_not_lose_the_next_one():
 
 
 def test_replies_left_for_a_departed_client_cost_the_next_one_nothing(emu):
-    """A client leaves with replies still queued; the one after it gets every reply of its own.
+    """A client leaves with a full downlink queue; the one after it gets every reply of its own.
 
-    A datagram to a closed port earns an ICMP port-unreachable, and with ``IP_RECVERR`` the
-    socket reports it on its next call, which then sends nothing: sent on, the departed client's
-    replies would cost the next client replies of its own, and cflib waits forever for a lost one.
+    Left queued, the departed client's replies held the next client's back or crowded them out of
+    the full queue; sent on, each earned a port-unreachable that cost the next send (see the test
+    above). cflib waits forever for a lost reply.
     """
     asked = 0
     for trial in range(3):

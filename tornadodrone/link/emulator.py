@@ -430,10 +430,7 @@ class CrazyflieEmulator:
             next_s = max(next_s, now - LINK_BURST * gap_s) + gap_s
             if self._fault(self.faults.close_after_s):
                 continue
-            gone = send_past_refusals(self.sock, datagram, peer)
-            if gone:
-                self._clients_gone(gone)
-            if peer not in gone:
+            if self._send_to(datagram, peer):
                 self.counters.sent += 1
 
     def _print(self, text: str) -> None:
@@ -469,6 +466,13 @@ class CrazyflieEmulator:
             except Exception:  # noqa: BLE001 - a datagram must never kill the receive thread
                 with self.lock:
                     self.counters.garbage += 1
+
+    def _send_to(self, datagram: bytes, addr: tuple[str, int]) -> bool:
+        """Send one datagram (:func:`send_past_refusals`), noting who has gone; False if ``addr`` itself has."""
+        gone = send_past_refusals(self.sock, datagram, addr)
+        if gone:
+            self._clients_gone(gone)
+        return addr not in gone
 
     def _clients_gone(self, gone: set[tuple[str, int]]) -> None:
         """The kernel reported these ports unreachable: if our client's is among them, it has gone."""
@@ -536,9 +540,7 @@ class CrazyflieEmulator:
         self._waiting.append((self.now(), pk, peer))
         if self.peer is not None and self.now() - self._probed_s > PING_PERIOD_S / 10:
             self._probed_s = self.now()
-            gone = send_past_refusals(self.sock, bytes([crtp.NULL_HEADER]), self.peer)
-            if gone:
-                self._clients_gone(gone)
+            self._send_to(bytes([crtp.NULL_HEADER]), self.peer)
 
     def _serve_waiting(self) -> None:
         """Give the link to the first waiting newcomer once it is free, and replay its packets in order."""
