@@ -80,6 +80,8 @@ def test_eval_with_workers_equals_single_process_on_episodes_csv(tmp_path):
 
 @pytest.mark.slow
 def test_baseline_suite_sharded_on_ray_equals_run_suite(tmp_path):
+    import ray
+
     from tornadodrone.sweep.cluster import shutdown
     from tornadodrone.sweep.shard import run_suite_sharded
 
@@ -88,6 +90,9 @@ def test_baseline_suite_sharded_on_ray_equals_run_suite(tmp_path):
     run_suite(profiles, factory, "baseline", tmp_path / "one", 6, 2)
     try:
         run_suite_sharded(profiles, factory, "baseline", tmp_path / "many", 2, 6, 2)
+        # The local Ray's workers run at this process's niceness, not Ray's default of 15, which starves
+        # them whenever anything else wants the cores.
+        assert ray.get(ray.remote(lambda: os.nice(0)).remote()) == os.nice(0)
     finally:
         shutdown()
     for p in ("spl", "lmpl-wd-8500"):

@@ -20,6 +20,12 @@ from tornadodrone.sweep.reaper import start_reaper
 # Ray's object store defaults to 30 % of RAM; our trials pass folders, not big objects.
 OBJECT_STORE_BYTES = 128 * 1024**2
 
+# Ray starts its workers at niceness 15 (its `worker_niceness` setting), which keeps a driver responsive
+# but starves the trials, our whole workload, whenever anything else runs: on two busy cores a 2-trial
+# sweep that takes 20 s on an idle machine took 343 s, 18 s of it on the CPU. A local Ray started here sets
+# it to 0, so trials compete as the command itself would; RAY_worker_niceness in the environment overrides.
+WORKER_NICENESS_ENV = "RAY_worker_niceness"
+
 SWEEP_INSTALL = "pip install 'tornadodrone[sweep]'"  # the extra that brings Ray Tune and Optuna
 
 
@@ -63,6 +69,7 @@ def connect(address: str | None = None, num_cpus: int | None = None, needed_by: 
     try:
         if address is None:
             start_reaper()  # the local Ray ends with this process, even on SIGKILL
+            os.environ.setdefault(WORKER_NICENESS_ENV, "0")  # read by the raylet this starts
             ray.init(num_cpus=num_cpus, object_store_memory=OBJECT_STORE_BYTES, **kwargs)
             _end_on_sigterm()
         else:
