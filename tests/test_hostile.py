@@ -5,7 +5,8 @@ offending file, field or option, no traceback anywhere, and that nothing already
 changed (a refused run leaves an existing run folder byte for byte as it was).
 
 Commands that could start serving, flying or a Ray cluster if a bad input slipped through (fly,
-emulate, sweep) run as subprocesses with a timeout; the rest run in-process through CliRunner.
+emulate, sweep) run in a process of their own with a timeout (forked from a server that has imported
+the CLI: :mod:`forked_cli`); the rest run in-process through CliRunner.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import forked_cli
 import numpy as np
 import pytest
 from safetensors.numpy import save_file
@@ -29,7 +31,7 @@ from tornadodrone.policy.actor import FORMAT, random_actor
 from tornadodrone.policy.agent import training_meta
 from tornadodrone.profiles import Profile
 
-# Each case runs a command in its own process (2-5 s): `make test-fast` leaves them to `make test`.
+# The battery runs about 600 commands: `make test-fast` leaves them to `make test`.
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,9 +61,7 @@ def run_cli(args: list, cwd: Path, timeout_s: float = 60.0) -> tuple[int, str, s
     args = [str(a) for a in args]
     if args[0] in SUBPROCESS:
         env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_ADDRESS": ""}
-        proc = subprocess.run([sys.executable, "-m", "tornadodrone.cli", *args], cwd=cwd, capture_output=True,
-                              text=True, timeout=timeout_s, env=env, stdin=subprocess.DEVNULL)  # fmt: skip
-        return proc.returncode, proc.stdout, proc.stderr
+        return forked_cli.run(args, cwd, env, timeout_s)
     old = Path.cwd()
     os.chdir(cwd)
     try:
