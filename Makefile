@@ -25,8 +25,8 @@ cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
 # Three pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
-# flight, so a third worker uses the time (on a quiet 2-core machine: 10:00 with two, 8:09 with three;
-# the pytest process used 63 % and 76 % of the cores). --durations names the slowest tests in every run.
+# flight, so a third worker uses the time (pytest from a fresh clone on a quiet 2-core machine: 7:44).
+# --durations names the slowest tests in every run.
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).
 # One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
