@@ -25,7 +25,7 @@ cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
 # Three pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
-# flight, so a third worker uses the time (pytest from a fresh clone on a quiet 2-core machine: 7:44).
+# flight, so a third worker uses the time (pytest from a fresh clone on a quiet 2-core machine: 7:44 and 9:02).
 # --durations names the slowest tests in every run.
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).
