@@ -31,7 +31,7 @@ from tornadodrone.policy.actor import FORMAT, random_actor
 from tornadodrone.policy.agent import training_meta
 from tornadodrone.profiles import Profile
 
-# The battery runs about 600 commands: `make test-fast` leaves them to `make test`.
+# The battery runs several hundred commands: `make test-fast` leaves them to `make test`.
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
