@@ -71,6 +71,7 @@ bench: setup vrpn
 	$(BIN)/python benchmarks/bench_world.py
 	$(BIN)/python benchmarks/bench_eval.py
 	$(BIN)/python benchmarks/bench_inference.py
+	$(BIN)/python benchmarks/bench_render.py
 	$(BIN)/python benchmarks/bench_fly.py
 	$(BIN)/python benchmarks/bench_mocap.py
 	$(BIN)/python benchmarks/bench_emulator.py
