@@ -221,4 +221,9 @@ class CrazyflieLink:
 
     def close(self) -> None:
         if self._cf is not None:
+            # cflib's latency ping thread must end before the socket closes: a ping sent on the closed
+            # socket raises its link error in that thread, which then tries to join itself.
+            stats = getattr(self._cf, "link_statistics", None)  # an older cflib has none
+            if stats is not None:
+                stats.stop()
             self._cf.close_link()
