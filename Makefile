@@ -24,14 +24,15 @@ vrpn: setup
 cflib-examples: setup
 	PIP=$(BIN)/pip PYTHON=$(BIN)/python bash tools/fetch_cflib_examples.sh
 
-# Three pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
-# flight, so a third worker uses the time (pytest from a fresh clone on a quiet 2-core machine: 7:44 and 9:02).
+# Four pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
+# flight, so the extra workers use the time (pytest in this checkout on a quiet 2-core machine: 6:32 on
+# three workers, 5:25 on four; `make test-busy` green on four in 8:56).
 # --durations names the slowest tests in every run.
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).
 # One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
 # BLAS threads on two cores ran about four times slower.
-PYTEST_WORKERS ?= 3
+PYTEST_WORKERS ?= 4
 PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --durations=15
 # The docs site (mkdocs.yml): the pages in docs/ and the API reference from the docstrings. --strict makes a
 # warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
