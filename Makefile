@@ -5,13 +5,13 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation tune-baseline bundle clean
+
+.PHONY: setup vrpn cflib-examples numba-warm-eval numba-warm-bullet test-prep test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation tune-baseline bundle clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q $(TORCH)
-	$(BIN)/pip install -q -e '.[test,sweep,video,docs]'
+	$(BIN)/pip install -q $(TORCH) -e '.[test,sweep,video,docs]'
 	touch $@
 
 setup: $(BIN)/.installed
@@ -38,15 +38,27 @@ PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dis
 # warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
 # mkdocs-material's end-of-life banner, printed on every build.
 MKDOCS := env NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q -d build/site
-# numba caches the compiled physics kernels beside the sources; two evals compile them once here rather
-# than in each worker at once: one episode the serial kernel (about 30 s of CPU in a fresh clone),
-# 256 episodes the parallel one that batches of 256 drones or more use (about 45 s more).
-test: setup vrpn cflib-examples
+# numba caches the compiled kernels beside the sources; these compile them once, before pytest, rather
+# than in several workers at once. 256 episodes compile the serial kernel and the parallel one that
+# batches of 256 drones or more use (about 64 s of CPU in a fresh clone); a PyBullet episode, the kernels
+# the PyBullet world calls (about 15 s).
+NUMBA_WARM := build/numba-warm
+numba-warm-eval: setup
+	rm -rf $(NUMBA_WARM)/eval
+	$(BIN)/tornado -q eval --scenario spl --episodes 256 --seed 1 --out $(NUMBA_WARM)/eval
+numba-warm-bullet: setup
+	rm -rf $(NUMBA_WARM)/bullet
+	$(BIN)/tornado -q baseline --scenario spl --episodes 1 --seed 1 --physics pybullet --controller dsl \
+		--out $(NUMBA_WARM)/bullet
+
+# What the tests need beside the venv. The VRPN build, the cflib download and the kernel compiles run side
+# by side (-j3): together they take about a minute in a fresh clone, where one after the other took two.
+test-prep: setup
+	$(MAKE) --no-print-directory --output-sync=target -j3 vrpn cflib-examples numba-warm-eval numba-warm-bullet
+
+test: test-prep
 	$(BIN)/ruff check tornadodrone tests benchmarks tools
 	$(MKDOCS)
-	rm -rf build/numba-warm build/numba-warm-parallel
-	$(BIN)/tornado -q eval --scenario table --episodes 1 --seed 1 --out build/numba-warm
-	$(BIN)/tornado -q eval --scenario spl --episodes 256 --seed 1 --out build/numba-warm-parallel
 	$(PYTEST)
 
 # The inner loop: lint and the tests not marked slow (no VRPN feeder or cflib examples needed).
@@ -57,7 +69,7 @@ test-fast: setup
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
 # a test that waits on a sleep or a wall-clock window instead of an event fails here.
 BUSY_CORES ?= $(shell nproc)
-test-busy: setup vrpn cflib-examples
+test-busy: test-prep
 	PYTHON=$(PYTHON) bash tools/test_busy.sh $(BUSY_CORES) $(PYTEST)
 
 lint: setup
