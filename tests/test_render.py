@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from tornadodrone.env.render import PAD, WIND, SceneFrame, SceneRenderer
+from tornadodrone.env.render import MAX_BACKGROUNDS, PAD, WIND, SceneFrame, SceneRenderer
 
 LIMITS_M = np.array([[-1.0, 1.0], [-1.0, 1.0], [0.0, 1.5]])
 
@@ -40,3 +40,13 @@ def test_the_wind_arrow_and_its_legend_entry_come_and_go_with_the_wind():
     assert pixels(windy, WIND) > 40 and pixels(calm, WIND) <= 2  # arrow and legend line gone (2: antialiased blends)
     assert pixels(calm, PAD) > 100
     assert np.array_equal(renderer.rgb(frame(4, wind_n=0.05)), windy)
+
+
+def test_a_renderer_drawing_many_episodes_keeps_a_bounded_number_of_backgrounds():
+    """The impeller's rpm is in the legend and a gymnasium env draws a new one each episode."""
+    renderer = SceneRenderer(LIMITS_M)
+    first = renderer.rgb(frame(2)._replace(impeller_rpm=3000.0))
+    for rpm in range(3100, 6000, 100):
+        renderer.rgb(frame(2)._replace(impeller_rpm=float(rpm)))
+    assert len(renderer._backgrounds) <= MAX_BACKGROUNDS
+    assert np.array_equal(renderer.rgb(frame(2)._replace(impeller_rpm=3000.0)), first)  # drawn again, the same

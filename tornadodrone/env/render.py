@@ -7,6 +7,7 @@ or from a run folder's ``traces.npz``.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import NamedTuple
 
 import numpy as np
@@ -20,6 +21,7 @@ DRONE, PAD, IMPELLER, WIND, TARGET = "tab:blue", "tab:red", "tab:green", "tab:pu
 WIND_ARROW_M_PER_N = 4.0  # wind arrow length per newton (0.05 N -> 0.2 m), capped below
 WIND_ARROW_MAX_M = 0.6
 JET_ARROW_M = 0.35  # impeller arrow length when it runs
+MAX_BACKGROUNDS = 4  # drawn axes kept per renderer, one per set of legend entries (wind on and off, ...)
 DRONE_ARM_DRAW_M = 0.12  # arm half-length as drawn (the real 0.046 m is invisible at arena scale)
 
 
@@ -84,7 +86,9 @@ class SceneRenderer:
         self._height = line(color=DRONE, lw=0.5, ls=":")  # height line to the floor
         self._target = line(color=TARGET, ls="", marker="x", ms=4.5, mew=1.5)
         self._arrows: list[Line3DCollection] = []  # impeller jet and wind: new each frame (ax.quiver)
-        self._backgrounds: dict[tuple, object] = {}  # legend entries -> the axes drawn with that legend
+        # legend entries -> the axes drawn with that legend, the latest few: the impeller's rpm is in the
+        # legend and a gymnasium env draws a new one each episode, so an unbounded cache would grow forever
+        self._backgrounds: OrderedDict[tuple, object] = OrderedDict()
         self._last: SceneFrame | None = None  # the frame the moving artists are set to
 
     def draw(self, f: SceneFrame) -> None:
@@ -158,8 +162,11 @@ class SceneRenderer:
             self.ax.legend(handles, [label for label, _ in entries], loc="upper left", fontsize=6, framealpha=0.6)
             self.canvas.draw()  # also fixes the projection (ax.M) the moving artists are drawn with
             self._backgrounds[key] = self.canvas.copy_from_bbox(self.fig.bbox)
+            while len(self._backgrounds) > MAX_BACKGROUNDS:
+                self._backgrounds.popitem(last=False)
             for artist in moving:
                 artist.set_visible(True)
+        self._backgrounds.move_to_end(key)
         return self._backgrounds[key]
 
     def _moving(self) -> list:
