@@ -5,7 +5,6 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-
 .PHONY: setup vrpn cflib-examples numba-warm-eval numba-warm-bullet test-prep test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation tune-baseline bundle clean
 
 $(BIN)/.installed: pyproject.toml
@@ -26,7 +25,8 @@ cflib-examples: setup
 
 # Four pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
 # flight, so the extra workers use the time (pytest on a quiet 2-core machine: 6:32 on three workers and
-# 5:25 on four in one checkout; 5:57, 5:24, 5:40, 5:56 and 6:12 on four from fresh clones; `make test-busy` green in 8:56).
+# 5:25 on four in one checkout; 5:57, 5:24, 5:40, 5:56 and 6:12 on four from fresh clones; `make test-busy`
+# green in 8:56).
 # --durations names the slowest tests in every run.
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).

@@ -35,7 +35,9 @@ def median_s(draw, episode: list[SceneFrame]) -> float:
     return statistics.median(times)
 
 
-def redrawn(renderer: SceneRenderer):
+def redrawn(renderer: SceneRenderer, first: SceneFrame):
+    renderer.rgb(first)  # the legend, which a full redraw draws too
+
     def draw(f: SceneFrame) -> np.ndarray:
         renderer.draw(f)
         renderer.canvas.draw()  # every artist, the panes, grid, ticks and labels
@@ -47,5 +49,5 @@ def redrawn(renderer: SceneRenderer):
 if __name__ == "__main__":
     episode = frames(80)
     blit = median_s(SceneRenderer(LIMITS_M, title="bench").rgb, episode)
-    full = median_s(redrawn(SceneRenderer(LIMITS_M, title="bench")), episode)
+    full = median_s(redrawn(SceneRenderer(LIMITS_M, title="bench"), episode[0]), episode)
     print(f"480 px frame: {blit * 1000:.1f} ms median blitted, {full * 1000:.1f} ms redrawn ({full / blit:.1f}x)")

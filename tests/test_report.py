@@ -39,7 +39,7 @@ def runs(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def report(runs, tmp_path_factory):
+def report_dir(runs, tmp_path_factory):
     """`tornado report` of the agent, baseline and training runs, built once: the tests below only read it."""
     out = tmp_path_factory.mktemp("report") / "rep"
     res = CliRunner().invoke(app, ["report", str(runs / "agent"), str(runs / "baseline"), str(runs / "train"),
@@ -48,8 +48,8 @@ def report(runs, tmp_path_factory):
     return out
 
 
-def test_tables_have_the_rows_and_match_episode_data(runs, report):
-    out = report
+def test_tables_have_the_rows_and_match_episode_data(runs, report_dir):
+    out = report_dir
     res = pd.read_csv(out / "results.csv")
     assert list(res.columns) == ["run", "scenario", "metric", "value", "ci_low", "ci_high"]
     assert {"value", "ci_low", "ci_high"} <= set(res.select_dtypes("number").columns)  # numbers, not strings
@@ -82,8 +82,8 @@ def test_tables_have_the_rows_and_match_episode_data(runs, report):
     assert "results.csv" in report
 
 
-def test_report_embeds_one_short_animation_per_scenario_with_every_run_side_by_side(report):
-    out = report
+def test_report_embeds_one_short_animation_per_scenario_with_every_run_side_by_side(report_dir):
+    out = report_dir
     report = (out / "report.md").read_text()
     gifs = sorted((out / "animations").glob("*.gif"))
     assert [g.name for g in gifs] == ["lmpl-wd-8500.gif", "spl.gif"]
@@ -94,8 +94,8 @@ def test_report_embeds_one_short_animation_per_scenario_with_every_run_side_by_s
             assert 2 <= im.n_frames <= 13 and im.size == (2 * 360, 360)  # one 360 px panel per run
 
 
-def test_report_overlays_every_runs_offsets(report):
-    out = report
+def test_report_overlays_every_runs_offsets(report_dir):
+    out = report_dir
     assert "figures/offsets.png" in (out / "report.md").read_text()
     with Image.open(out / "figures" / "offsets.png") as im:
         assert im.size[0] > 400 and im.size[1] > 200
@@ -156,8 +156,8 @@ def test_training_figure_of_a_run_without_finished_episodes_says_why(tmp_path):
     assert (top_axes_middle < 150).sum() > 200  # the note's text, where empty axes would be white
 
 
-def test_every_figure_is_a_real_nonblank_png(report):
-    out = report
+def test_every_figure_is_a_real_nonblank_png(report_dir):
+    out = report_dir
     report = (out / "report.md").read_text()
     pngs = sorted((out / "figures").glob("*.png"))
     names = {p.name for p in pngs}

@@ -54,7 +54,7 @@ class SceneRenderer:
 
     The axes (panes, grid, ticks, labels, legend) do not change between frames, since the limits
     and the view are fixed: they are drawn once and each frame restores that picture and draws only
-    the moving artists on it, about three times faster than redrawing the whole axes
+    the moving artists on it, three to five times faster than redrawing the whole axes
     (``benchmarks/bench_render.py``).
     """
 
@@ -128,9 +128,9 @@ class SceneRenderer:
         if self._impeller_runs(f):
             self._arrows.append(self.ax.quiver(*f.nozzle_pos, *(JET_ARROW_M * np.asarray(f.jet_dir)), color=IMPELLER,
                                                lw=2, arrow_length_ratio=0.3))  # fmt: skip
-        force = np.asarray(f.wind_force_n, float)
-        mag = float(np.linalg.norm(force))
-        if mag > 1e-6:
+        if self._wind_blows(f):
+            force = np.asarray(f.wind_force_n, float)
+            mag = float(np.linalg.norm(force))
             length = min(WIND_ARROW_M_PER_N * mag, WIND_ARROW_MAX_M)
             self._arrows.append(self.ax.quiver(*f.drone_pos, *(force / mag * length), color=WIND, lw=1.5,
                                                arrow_length_ratio=0.3))  # fmt: skip
@@ -139,6 +139,10 @@ class SceneRenderer:
     def _impeller_runs(f: SceneFrame) -> bool:
         return f.nozzle_pos is not None and f.jet_dir is not None and f.impeller_rpm > 0
 
+    @staticmethod
+    def _wind_blows(f: SceneFrame) -> bool:
+        return float(np.linalg.norm(f.wind_force_n)) > 1e-6
+
     def _legend(self, f: SceneFrame) -> tuple[tuple[str, dict], ...]:
         """The legend's (label, line style) entries for frame ``f``: what it draws."""
         entries = [("pad", {"color": PAD, "lw": 2}), ("drone", {"color": DRONE, "ls": "", "marker": "o"})]
@@ -146,14 +150,14 @@ class SceneRenderer:
             entries.append(("PID target", {"color": TARGET, "ls": "", "marker": "x", "mew": 1.5}))
         if self._impeller_runs(f):
             entries.append((f"impeller {f.impeller_rpm:.0f} rpm", {"color": IMPELLER, "lw": 2}))
-        if np.linalg.norm(f.wind_force_n) > 1e-6:
+        if self._wind_blows(f):
             entries.append(("wind on drone", {"color": WIND, "lw": 1.5}))
         return tuple(entries)
 
     def _background(self, f: SceneFrame) -> object:
         """The axes with the legend of frame ``f`` and nothing moving, drawn once per set of legend entries."""
         entries = self._legend(f)
-        key = tuple((label, tuple(sorted(style.items()))) for label, style in entries)
+        key = tuple(label for label, _ in entries)  # each label has one style
         if key not in self._backgrounds:
             moving = self._moving()
             for artist in moving:
