@@ -7,10 +7,16 @@ TORCH := torch==2.13.0
 
 .PHONY: setup vrpn cflib-examples numba-warm-eval numba-warm-bullet test-prep test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation tune-baseline bundle clean
 
+# pip installs torch, from the wheel or index its configuration names, and uv; uv installs the rest.
+# uv downloads in parallel and compiles the bytecode of the whole venv, torch's included, on every core,
+# where pip compiles it on one: `make setup` on a quiet 2-core machine took 44 and 39 s (uv's cache
+# empty) against 94 and 102 s with pip alone. The bytecode matters where PYTHONDONTWRITEBYTECODE is set:
+# without it every process compiles torch on import.
+UV := uv==0.13.15
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q $(TORCH) -e '.[test,sweep,video,docs]'
+	$(BIN)/pip install -q --no-compile --upgrade pip $(UV) $(TORCH)
+	$(BIN)/uv pip install -q --python $(BIN)/python --compile-bytecode -e '.[test,sweep,video,docs]'
 	touch $@
 
 setup: $(BIN)/.installed
