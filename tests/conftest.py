@@ -6,13 +6,13 @@ import pytest
 from tornadodrone.env.world import World
 from tornadodrone.profiles import EnvConfig
 
-# The first bundled agent (round 1: DSL PID, offset actions of 0.25 m): tests that pin numbers an
+# The first bundled agent (DSL PID, offset actions of 0.25 m): tests that pin numbers an
 # offset-mode actor produces use it, so that retraining the bundled agent does not move them.
 V1_POLICY = Path(__file__).parent / "data" / "tornado-v1.safetensors"
 
 # A Ray sweep's or shard's deadline, only there so a hung Ray cannot hang the suite. Tune on a starved
-# machine is slow: the optuna case took 38 s alone and 512 s next to two CPU-bound loops (round 9;
-# 600 s ran out once when a CI run shared the machine with three trainings).
+# machine is slow: the optuna case took 38 s alone and 512 s next to two CPU-bound loops (600 s ran
+# out once when a CI run shared the machine with three trainings).
 RAY_DEADLINE_S = 1800
 
 
