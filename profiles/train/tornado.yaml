@@ -10,10 +10,13 @@
 #     action_scale_m 0.1 and zero_init_actor, instead of an offset from the drone: the law alone
 #     lands nearly as often as the baseline, so training starts from a policy that lands, and an
 #     offset agent (tornado-v1.yaml) lands further off than the baseline;
-#   - the guidance law's constants: the baseline's law re-tuned for the firmware PID, which trails
-#     a moving target by about 0.5 s x speed (lookahead 0.55 s, a descend check from the pad 0.1 s
-#     ahead, a step cap growing with the pad's speed), and the residual's gates (off over a still
-#     pad, the horizontal part a quarter and only after the pad turns);
+#   - the guidance law's constants: where to go, the re-tuned baseline's (lookahead 0.55 s, for
+#     the firmware PID trails a moving target by about 0.5 s x speed; descend within 0.08 m of the
+#     pad 0.05 s ahead; a step cap growing with the pad's speed), with the descend radius growing
+#     above 0.5 m/s of pad speed; how to come down, the agent's own
+#     (steps of 0.15 m and a 0.05 m final push, against the baseline's 0.2 m and 0.3 m: a slower
+#     touchdown the network's height residual has time to place); and the residual's gates (off
+#     over a still pad, the horizontal part a quarter and only after the pad turns);
 #   - observation clip ranges 1 m / 1 m/s instead of 3 m / 3 m/s: the guidance law does the long
 #     approach, the network needs resolution near the pad;
 #   - chase episodes mixed in: half of the linear pads run straight away for 3 s first;
@@ -32,9 +35,9 @@ env:
   policy_hz: 30
   action_mode: residual
   action_scale_m: 0.1
-  guidance: {lookahead_s: 0.55, max_step_m: 0.3, max_step_speed_s: 0.8, approach_height_m: 0.35,
-             descend_radius_m: 0.07, descend_radius_speed_s: 1.0, descend_radius_speed_above_mps: 0.5,
-             descend_lookahead_s: 0.1, descend_step_m: 0.15, final_height_m: 0.08, final_push_m: 0.05,
+  guidance: {lookahead_s: 0.55, max_step_m: 0.3, max_step_speed_s: 1.0, approach_height_m: 0.35,
+             descend_radius_m: 0.08, descend_radius_speed_s: 1.0, descend_radius_speed_above_mps: 0.5,
+             descend_lookahead_s: 0.05, descend_step_m: 0.15, final_height_m: 0.08, final_push_m: 0.05,
              settle_speed_mps: 0.1, settle_still_below_mps: 0.1, residual_xy_still_mps: 0.1,
              residual_xy_full_mps: 0.15, residual_xy_gain: 0.25, residual_z_still_gain: 1.0,
              residual_xy_turn_window_s: 1.0, residual_xy_turn_still_mps: 0.1, residual_xy_turn_full_mps: 0.2}
