@@ -13,10 +13,10 @@
 #   - the guidance law's constants: where to go, the re-tuned baseline's (lookahead 0.55 s, for
 #     the firmware PID trails a moving target by about 0.5 s x speed; descend within 0.08 m of the
 #     pad 0.05 s ahead; a step cap growing with the pad's speed), with the descend radius growing
-#     above 0.5 m/s of pad speed; how to come down, the agent's own
-#     (steps of 0.15 m and a 0.05 m final push, against the baseline's 0.2 m and 0.3 m: a slower
-#     touchdown the network's height residual has time to place); and the residual's gates (off
-#     over a still pad, the horizontal part a quarter and only after the pad turns);
+#     above 0.5 m/s of pad speed; how to come down, the agent's own (steps of 0.15 m and a 0.05 m
+#     final push, against the baseline's 0.2 m and 0.3 m: a slower touchdown the network's height
+#     residual has time to place); and the residual's gates (off over a still pad, the horizontal
+#     part a quarter and only after the pad turns);
 #   - observation clip ranges 1 m / 1 m/s instead of 3 m / 3 m/s: the guidance law does the long
 #     approach, the network needs resolution near the pad;
 #   - chase episodes mixed in: half of the linear pads run straight away for 3 s first;
