@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The CPU build of torch; pyproject keeps a loose range for users elsewhere.
 TORCH := torch==2.13.0
 
-.PHONY: setup vrpn cflib-examples numba-warm-eval numba-warm-bullet test-prep test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation tune-baseline bundle clean
+.PHONY: setup bytecode vrpn cflib-examples numba-warm-eval numba-warm-bullet test-prep test test-fast test-busy lint docs bench demo reproduce unseen dry-runs ablation tune-baseline bundle clean
 
 # pip installs torch, from the wheel or index its configuration names, and uv; uv installs the rest.
 # uv downloads in parallel and compiles the bytecode of the whole venv, torch's included, on every core,
@@ -37,9 +37,12 @@ cflib-examples: setup
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).
 # One OpenBLAS thread per worker: the World's arrays are small, and two processes each spinning two
-# BLAS threads on two cores ran about four times slower.
+# BLAS threads on two cores ran about four times slower. One OpenMP thread too, for torch where a test
+# leaves its count alone: two OpenMP threads spin while they wait, and beside the other workers the SB3
+# example took 33 s of CPU where one thread takes 7 (a training sets its own count from its profile).
 PYTEST_WORKERS ?= 4
-PYTEST := env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --durations=15
+PYTEST_ENV := env OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+PYTEST := $(PYTEST_ENV) $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --durations=15
 # The docs site (mkdocs.yml): the pages in docs/ and the API reference from the docstrings. --strict makes a
 # warning (a broken link or anchor, a docstring griffe cannot read) an error. NO_MKDOCS_2_WARNING hushes
 # mkdocs-material's end-of-life banner, printed on every build.
@@ -57,10 +60,15 @@ numba-warm-bullet: setup
 	$(BIN)/tornado -q baseline --scenario spl --episodes 1 --seed 1 --physics pybullet --controller dsl \
 		--out $(NUMBA_WARM)/bullet
 
+# The package's bytecode, which an editable install leaves to the first import. Where PYTHONDONTWRITEBYTECODE
+# is set, no import writes it, and every process the tests start compiled the package again.
+bytecode: setup
+	$(BIN)/python -m compileall -q -j0 tornadodrone
+
 # What the tests need beside the venv. The VRPN build, the cflib download and the kernel compiles run side
 # by side (-j3): together they take about a minute in a fresh clone, where one after the other took two.
 test-prep: setup
-	$(MAKE) --no-print-directory --output-sync=target -j3 vrpn cflib-examples numba-warm-eval numba-warm-bullet
+	$(MAKE) --no-print-directory --output-sync=target -j3 bytecode vrpn cflib-examples numba-warm-eval numba-warm-bullet
 
 test: test-prep
 	$(BIN)/ruff check tornadodrone tests benchmarks tools
@@ -70,7 +78,7 @@ test: test-prep
 # The inner loop: lint and the tests not marked slow (no VRPN feeder or cflib examples needed).
 test-fast: setup
 	$(BIN)/ruff check tornadodrone tests benchmarks tools
-	env OPENBLAS_NUM_THREADS=1 $(BIN)/pytest -q -m "not slow" -n 2
+	$(PYTEST_ENV) $(BIN)/pytest -q -m "not slow" -n 2
 
 # The suite next to a CPU hog on every core (BUSY_CORES, default all), as on a shared CI machine:
 # a test that waits on a sleep or a wall-clock window instead of an event fails here.

@@ -1,5 +1,7 @@
 """Physics of the numpy world: hover, free fall, PID, contact, wind, pad motion."""
 
+import os
+
 import numpy as np
 import pytest
 from conftest import place
@@ -217,5 +219,7 @@ def test_training_keeps_its_torch_threads_when_the_parallel_kernel_runs():
         "env.step(np.zeros((n, 3)))  # the parallel kernel runs\n"
         "print(torch.get_num_threads())\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}  # make test sets it to 1
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=env).stdout.split()  # fmt: skip
     assert out[-1] == "1", out

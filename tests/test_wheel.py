@@ -47,7 +47,24 @@ def installed(tmp_path_factory):
     (wheel,) = wheels.glob("tornadodrone-*.whl")
     subprocess.run([*pip, "install", "--no-deps", "--target", str(site), str(wheel)], check=True, timeout=300,
                    capture_output=True)  # fmt: skip
+    _share_compiled_kernels(site / "tornadodrone")
     return wheel, site
+
+
+def _share_compiled_kernels(installed: Path) -> None:
+    """Copy the checkout's numba cache (``make numba-warm-eval``) beside the installed sources.
+
+    numba keys a cached kernel by its module, name, line, bytecode and a hash of the source file's
+    contents, not by its path, so the installed copy of the same sources loads these instead of
+    compiling them again (about 36 s of CPU). An entry whose source differs is ignored and compiled.
+    A cold compile is what ``make numba-warm-eval`` runs before pytest, and where the cache goes
+    when the install is read-only is test_hardening's; this module is about what the wheel ships.
+    """
+    package = ROOT / "tornadodrone"
+    for cached in package.rglob("__pycache__/*.nb[ic]"):
+        out = installed / cached.relative_to(package)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(cached, out)
 
 
 def _run(site: Path, cwd: Path, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:
