@@ -31,8 +31,8 @@ cflib-examples: setup
 
 # Four pytest-xdist workers on two cores: many slow tests wait on a subprocess, a socket or a real-time
 # flight, so the extra workers use the time (pytest on a quiet 2-core machine: 6:32 on three workers and
-# 5:25 on four in one checkout; 6:44 on four and 6:58 on five in another; 5:24-6:46 on four from fresh
-# clones; `make test-busy` green in 8:56).
+# 5:25 on four in one checkout; 6:44 on four and 6:58 on five in another; 5:39 on four from a fresh clone,
+# `make test-busy` green in 7:39 beside it).
 # --durations names the slowest tests in every run.
 # The Ray tests share one worker (xdist_group "ray"), one cluster at a time, and so does each module
 # whose fixture builds something once (the wheel, run folders, a tiny training).
