@@ -779,7 +779,7 @@ def emulate(
     pad: Annotated[
         bool | None,
         typer.Option("--pad/--no-pad", help="Fly the scenario's pad (a 0.5 m cube), or a 2 cm tile at rest in its "
-                     "place (the default profile's, so programs flying round the origin meet nothing)."),
+                     "place (the default profile's, so programs flying around the origin meet nothing)."),
     ] = None,
     controller: Annotated[
         str | None, typer.Option(help="Onboard controller: crazyflie-pid (the firmware's, default) or dsl.")

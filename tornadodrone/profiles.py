@@ -124,7 +124,7 @@ Rpm = Annotated[float, Field(ge=0, le=100_000)]
 
 
 class ImpellerConfig(_Strict):
-    """A ducted fan on the pad edge blowing across the pad centre, modelled as a round jet.
+    """A ducted fan on the pad edge blowing across the pad centre, modelled as an axisymmetric jet.
 
     Force on the drone ``F = force_ref_n * (rpm/rpm_ref)^2 * (r0/b)^2 * exp(-(r/b)^2)`` along the
     jet axis, with ``b = r0 + spread * s`` at axial distance ``s`` and radial distance ``r``.

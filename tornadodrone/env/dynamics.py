@@ -36,7 +36,7 @@ def jet_force(
 ):  # fmt: skip
     """Force [N, world] of an impeller jet on a drone at ``p``.
 
-    Round turbulent jet from nozzle ``o`` along unit ``d``: half-width
+    Axisymmetric turbulent jet from nozzle ``o`` along unit ``d``: half-width
     ``b(s) = r0 + spread*s`` grows linearly with the axial distance ``s``; momentum flux is
     conserved, so centre-line dynamic pressure, and with it the drag force on the drone,
     falls as ``(r0/b)^2``; across the jet it falls as ``exp(-(r/b)^2)``. Force scales with

@@ -1111,7 +1111,7 @@ class CrazyflieEmulator:
         before = (w.pos[0].copy(), w.quat[0].copy()) if rest else None
         w.motors_on[0] = self.motors
         w.status[0] = 0  # the emulator keeps flying; the flight code judges landings
-        yaw = float(w.rpy[0, 2])  # steer the shorter way round: the PID sees a wrapped yaw error
+        yaw = float(w.rpy[0, 2])  # steer the shorter way: the PID sees a wrapped yaw error
         w.target_yaw[0] = yaw + math.remainder(self.target_yaw_rad - yaw, 2 * math.pi)
         vel_before = w.vel[0].copy()
         w.step(self.target[None, :])

@@ -31,7 +31,7 @@ class MlpActor:
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], meta: dict[str, str]) -> None:
         self.weights = [(np.ascontiguousarray(w.T, np.float32), b.astype(np.float32)) for w, b in weights]
-        # Inference runs in float64 and rounds to float32 at the end: float32 matrix products round
+        # Inference runs in float64 and rounds to float32 at the end: float32 matrix products come out
         # differently on each BLAS kernel (OpenBLAS picks one per CPU), and a closed loop amplifies
         # that (v1 agent, CMPL, 4 episodes: touchdowns 0.4 cm apart between two kernels).
         self._weights64 = [(w.astype(np.float64), b.astype(np.float64)) for w, b in self.weights]
