@@ -54,9 +54,10 @@ def installed(tmp_path_factory):
 def _share_compiled_kernels(installed: Path) -> None:
     """Copy the checkout's numba cache (``make numba-warm-eval``) beside the installed sources.
 
-    numba keys a cached kernel by its module, name, line, bytecode and a hash of the source file's
-    contents, not by its path, so the installed copy of the same sources loads these instead of
-    compiling them again (about 36 s of CPU). An entry whose source differs is ignored and compiled.
+    numba (0.68 here) keys a cached kernel by its module, name, line, bytecode and a hash of the
+    source file's contents, not by its path, so the installed copy of the same sources loads these
+    instead of compiling them again (34 s of CPU). An entry whose source differs, or a numba that
+    stamps sources by time, ignores them and compiles.
     A cold compile is what ``make numba-warm-eval`` runs before pytest, and where the cache goes
     when the install is read-only is test_hardening's; this module is about what the wheel ships.
     """
