@@ -65,8 +65,9 @@ numba-warm-bullet: setup
 bytecode: setup
 	$(BIN)/python -m compileall -q -j0 tornadodrone
 
-# What the tests need beside the venv. The VRPN build, the cflib download and the kernel compiles run side
-# by side (-j3): together they take about a minute in a fresh clone, where one after the other took two.
+# What the tests need beside the venv. The bytecode, the VRPN build, the cflib download and the kernel
+# compiles run side by side (-j3): together they take about a minute in a fresh clone, where one after
+# the other took two.
 test-prep: setup
 	$(MAKE) --no-print-directory --output-sync=target -j3 bytecode vrpn cflib-examples numba-warm-eval numba-warm-bullet
 

@@ -14,7 +14,7 @@ fi
 # cmake only configures (it writes vrpn_Configure.h); g++ then builds the feeder from the eight sources a
 # tracker server links (connection, tracker, their base classes, threads, serial and file connections) and
 # quatlib, instead of VRPN's whole server library: about 5 s of CPU where the library took 60.
-cmake -S "$out/src/deps/vrpn" -B "$out/lib" -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF \
+cmake -S "$out/src/deps/vrpn" -B "$out/lib" -DBUILD_TESTING=OFF \
   -DVRPN_BUILD_CLIENTS=OFF -DVRPN_BUILD_SERVERS=OFF -DVRPN_BUILD_PYTHON=OFF \
   -DVRPN_BUILD_PYTHON_HANDCODED_3X=OFF -DVRPN_BUILD_JAVA=OFF -DVRPN_USE_HID=OFF \
   -DVRPN_USE_LIBUSB_1_0=OFF -DVRPN_USE_GPM_MOUSE=OFF -DVRPN_BUILD_CLIENT_LIBRARY=OFF \
