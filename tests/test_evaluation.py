@@ -171,7 +171,7 @@ def test_baseline_seeds_option_records_every_seed(tmp_path):
     res = CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--episodes", "3", "--seed", "11", "--seeds", "3",
                                    "--out", str(tmp_path / "bl")])  # fmt: skip
     assert res.exit_code == 0, res.output
-    assert "seeds 11-13, pooled" in res.output
+    assert "seeds 11-13, pooled" in " ".join(res.output.split())  # rich wraps a long tmp path where it likes
     run = json.loads((tmp_path / "bl" / "run.json").read_text())
     assert run["seed"] == [11, 12, 13] and run["episodes"] == {"SPL": 9}
     line = one_line_error(CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--seeds", "2", "--workers", "2"]))
