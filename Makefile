@@ -145,7 +145,7 @@ dry-runs: setup
 
 # What each of the law's gates and tuned terms adds: the bundled agent against itself with one switched
 # back to GuidanceConfig's plain default, 500 episodes of seed 201 per scenario (docs/agent.md#ablation).
-ABLATIONS = no-turn-gate:residual_xy_turn_window_s=0 no-still-gate:residual_xy_still_mps=0,residual_xy_full_mps=0 \
+ABLATIONS = no-turn-gate:residual_xy_turn_window_s=0 \
 	full-xy-residual:residual_xy_gain=1 no-settle:settle_speed_mps=null no-speed-step:max_step_speed_s=0 \
 	no-speed-radius:descend_radius_speed_s=0 no-descend-lookahead:descend_lookahead_s=null \
 	lookahead-0.3:lookahead_s=0.3 radius-0.25:descend_radius_m=0.25

@@ -144,49 +144,17 @@ def test_residual_target_is_the_guidance_target_plus_the_scaled_action():
         action_target(m.drone_pos, action, 0.15, "residual")
 
 
-def test_horizontal_residual_is_off_over_a_still_pad_and_the_file_carries_the_gate(tmp_path):
-    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15)
-    drone = np.zeros((4, 3))
-    drone[:, 2] = 0.3
-    raw = np.zeros((4, 15))
-    raw[:, 9:12] = -drone  # the pad at the origin, relative to the drone
-    raw[:, 12] = [0.0, 0.05, 0.1, 0.4]  # pad x velocity [m/s] relative to the still drone
-    pad_vel = raw[:, 12:15].copy()
-    base = guidance_target(drone, np.zeros((4, 3)), pad_vel, g)
-    residual = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, g) - base
-    np.testing.assert_allclose(residual[:, 0], [0.0, 0.0, 0.05, 0.1], atol=1e-12)
-    np.testing.assert_allclose(residual[:, 1], residual[:, 0], atol=1e-12)
-    np.testing.assert_allclose(residual[:, 2], 0.1, atol=1e-12)  # z keeps all of it
-    # the defaults keep the whole scale at every speed, as files without the fields had
-    full = action_target(drone, np.ones((4, 3)), 0.1, "residual", raw, GuidanceConfig())
-    np.testing.assert_allclose(full - guidance_target(drone, np.zeros((4, 3)), pad_vel, GuidanceConfig()), 0.1)
-    prof = residual_profile(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15)
-    zero_actor(prof).save(tmp_path / "a.safetensors")
-    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_full_mps == 0.15
-
-
-def _full_negative_residual(g: GuidanceConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Three drones 0.3 m over a pad at the origin moving at 0, 0.1 and 0.4 m/s (still, half-way up a
-    0.05-0.15 m/s gate, moving): their positions, raw observations, and the target move of action -1."""
+def test_the_horizontal_gain_scales_x_and_y_at_every_pad_speed_and_the_file_carries_it(tmp_path):
+    g = GuidanceConfig(residual_xy_gain=0.5)
     drone = np.zeros((3, 3))
     drone[:, 2] = 0.3
     raw = np.zeros((3, 15))
-    raw[:, 9:12] = -drone
-    raw[:, 12] = [0.0, 0.1, 0.4]
+    raw[:, 9:12] = -drone  # the pad at the origin, relative to the still drone
+    raw[:, 12] = [0.0, 0.1, 0.4]  # pad x velocity [m/s]: still, slow, moving
     base = guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15].copy(), g)
-    return drone, raw, action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
-
-
-def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_path):
-    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_xy_gain=0.5)
-    drone, raw, residual = _full_negative_residual(g)
-    np.testing.assert_allclose(residual[:, 0], [0.0, -0.025, -0.05], atol=1e-12)
+    residual = action_target(drone, -np.ones((3, 3)), 0.1, "residual", raw, g) - base
+    np.testing.assert_allclose(residual[:, :2], -0.05, atol=1e-12)
     np.testing.assert_allclose(residual[:, 2], -0.1, atol=1e-12)  # z keeps all of action_scale_m
-    # without a gate the gain holds at every speed
-    ungated = GuidanceConfig(residual_xy_gain=0.7)
-    moved = action_target(drone, np.ones((3, 3)), 0.1, "residual", raw, ungated)
-    np.testing.assert_allclose(moved[:, :2] - guidance_target(drone, np.zeros((3, 3)), raw[:, 12:15], ungated)[:, :2],
-                               0.07, atol=1e-12)  # fmt: skip
     with pytest.raises(ValueError, match="residual_xy_gain"):
         GuidanceConfig(residual_xy_gain=1.5)
     prof = residual_profile(residual_xy_gain=0.5)
@@ -194,18 +162,12 @@ def test_the_horizontal_gain_scales_x_and_y_only_and_the_file_carries_it(tmp_pat
     assert Agent.load(tmp_path / "a.safetensors").guidance.residual_xy_gain == 0.5
 
 
-def test_the_height_residual_softens_over_a_still_pad_only_and_the_file_carries_it(tmp_path):
-    g = GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=0.3)
-    _, _, residual = _full_negative_residual(g)
-    np.testing.assert_allclose(residual[:, 2], [-0.03, -0.065, -0.1], atol=1e-12)
-    np.testing.assert_allclose(residual[:, 0], [0.0, -0.05, -0.1], atol=1e-12)  # x and y as without it
-    with pytest.raises(ValueError, match="still-pad gate"):
-        GuidanceConfig(residual_z_still_gain=0.5)  # no gate: no still pad to soften it on
-    with pytest.raises(ValueError, match="residual_z_still_gain"):
-        GuidanceConfig(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=-0.1)
-    prof = residual_profile(residual_xy_still_mps=0.05, residual_xy_full_mps=0.15, residual_z_still_gain=0.3)
-    zero_actor(prof).save(tmp_path / "a.safetensors")
-    assert Agent.load(tmp_path / "a.safetensors").guidance.residual_z_still_gain == 0.3
+def test_files_that_state_the_removed_still_pad_gate_off_still_read():
+    # every profile, run folder and actor file written while the law had the gate records its fields
+    off = {"residual_xy_still_mps": 0.0, "residual_xy_full_mps": 0.0, "residual_z_still_gain": 1.0}
+    assert GuidanceConfig.model_validate(off | {"lookahead_s": 0.5}) == GuidanceConfig(lookahead_s=0.5)
+    with pytest.raises(ValueError, match="residual_z_still_gain is no longer part of the law"):
+        GuidanceConfig.model_validate(off | {"residual_z_still_gain": 0.5})
 
 
 def test_the_law_lets_a_swinging_drone_settle_over_a_still_pad_before_it_descends(tmp_path):
@@ -310,7 +272,10 @@ def test_an_old_actor_file_acts_in_offset_mode(tmp_path):
         ({"action_mode": "teleport"}, "action_mode"),
         ({"guidance": "{not json"}, "guidance is not JSON"),
         ({"guidance": json.dumps({"lookahead_s": -1})}, "guidance"),
-        ({"guidance": json.dumps({"residual_xy_still_mps": 0.1})}, "residual_xy_full_mps .* at least"),
+        ({"guidance": json.dumps({"residual_xy_turn_still_mps": 0.3})}, "residual_xy_turn_full_mps .* at least"),
+        # the still-pad gate, on: the law no longer has it, so the file is refused, not flown without it
+        ({"guidance": json.dumps({"residual_xy_still_mps": 0.1})}, "residual_xy_still_mps is no longer part of"),
+        ({"guidance": json.dumps({"residual_xy_kick": 0.1})}, r"guidance\.residual_xy_kick: Extra inputs"),
     ],
 )
 def test_a_bad_action_contract_is_refused_in_one_line(tmp_path, change, match):

@@ -329,6 +329,11 @@ StepPerSpeed = Annotated[
 ]
 
 
+# The still-pad gate's fields, gone from the law, with the value that left it off: files written
+# with it off (every scenario and run folder, the defaults) still read; one with it on is refused.
+REMOVED_GUIDANCE_FIELDS = {"residual_xy_still_mps": 0.0, "residual_xy_full_mps": 0.0, "residual_z_still_gain": 1.0}
+
+
 class GuidanceConfig(_Strict):
     """The guidance law a ``residual`` action is added to: the baseline's, fed by the observation.
 
@@ -349,15 +354,10 @@ class GuidanceConfig(_Strict):
     are a plain law for the firmware PID, not a tuned one (the scenarios' ``baseline.crazyflie_pid``
     holds the baseline's tuned constants).
 
-    The ``residual_*`` fields shape the residual, not the law: its x and y parts are scaled by 0 at or
-    below ``residual_xy_still_mps`` of estimated pad speed, rising linearly to
-    ``residual_xy_gain`` at ``residual_xy_full_mps`` (measured on the bundled network: its
-    horizontal residual costs 1 cm on a still pad and is what lands the moving ones; at
-    half its trained scale it lands the bundled network's chases at 1.79 cm instead of 2.57, 200
-    episodes, seed 7). Its z part is scaled by ``residual_z_still_gain`` at or below the same still
-    speed, rising linearly to 1 at the full speed (measured: the bundled network's height residual
-    hurries a still pad down). The defaults (0, 0, 1, 1) keep the full scale at every speed, as
-    files before them had.
+    The ``residual_*`` fields shape the residual, not the law: its x and y parts are scaled by
+    ``residual_xy_gain`` (measured on the bundled network: at a quarter of the full scale it lands
+    seven of the ten table scenarios 0.3-1.2 cm closer than at the full scale, docs/agent.md); its
+    z part keeps all of ``action_scale_m``.
 
     The turn gate (``residual_xy_turn_*``; off by default and in older files) scales the x
     and y residual once more, by how much the pad's estimated horizontal velocity changed within the
@@ -381,17 +381,8 @@ class GuidanceConfig(_Strict):
     final_push_m: FinalPush = 0.05
     settle_speed_mps: SettleSpeed = None
     settle_still_below_mps: StillPadSpeed = 0.1
-    residual_xy_still_mps: float = Field(
-        0.0, ge=0, le=100, description="at or below this estimated pad speed the residual moves the target only in z"
-    )
-    residual_xy_full_mps: float = Field(
-        0.0, ge=0, le=100, description="from this pad speed on the residual has all of its x and y scale"
-    )
     residual_xy_gain: float = Field(
         1.0, ge=0, le=1, description="the x and y residual's scale, as a fraction of action_scale_m"
-    )
-    residual_z_still_gain: float = Field(
-        1.0, ge=0, le=1, description="the z residual's scale at or below residual_xy_still_mps (1 from the full speed)"
     )
     residual_xy_turn_window_s: float = Field(
         0.0, ge=0, le=10, description="the turn gate's memory: how far back a change of pad velocity counts (0: off)"
@@ -403,17 +394,24 @@ class GuidanceConfig(_Strict):
         0.2, ge=0, le=100, description="a pad velocity change from this on: all of the x and y residual"
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _drop_removed_fields(cls, data: Any) -> Any:
+        """Read profiles, run folders and actor files that state a removed field at its no-op value."""
+        if not isinstance(data, dict) or not REMOVED_GUIDANCE_FIELDS.keys() & data.keys():
+            return data
+        data = dict(data)
+        for name, no_op in REMOVED_GUIDANCE_FIELDS.items():
+            if name in data and data.pop(name) != no_op:
+                raise ValueError(f"{name} is no longer part of the law (the still-pad gate, docs/agent.md#ablation); "
+                                 f"only its no-op value {no_op} is read")  # fmt: skip
+        return data
+
     @model_validator(mode="after")
     def _gate_rises(self) -> GuidanceConfig:
-        if self.residual_xy_full_mps < self.residual_xy_still_mps:
-            raise ValueError(f"residual_xy_full_mps ({self.residual_xy_full_mps}) must be at least "
-                             f"residual_xy_still_mps ({self.residual_xy_still_mps})")  # fmt: skip
         if self.residual_xy_turn_full_mps < self.residual_xy_turn_still_mps:
             raise ValueError(f"residual_xy_turn_full_mps ({self.residual_xy_turn_full_mps}) must be at least "
                              f"residual_xy_turn_still_mps ({self.residual_xy_turn_still_mps})")  # fmt: skip
-        if self.residual_z_still_gain != 1 and self.residual_xy_full_mps <= 0:
-            raise ValueError("residual_z_still_gain needs the still-pad gate: set residual_xy_still_mps and "
-                             "residual_xy_full_mps")  # fmt: skip
         return self
 
 

@@ -15,8 +15,8 @@
 #     pad 0.05 s ahead; a step cap growing with the pad's speed), with the descend radius growing
 #     above 0.5 m/s of pad speed; how to come down, the agent's own (steps of 0.15 m and a 0.05 m
 #     final push, against the baseline's 0.2 m and 0.3 m: a slower touchdown the network's height
-#     residual has time to place); and the residual's gates (off over a still pad, the horizontal
-#     part a quarter and only after the pad turns);
+#     residual has time to place); and the residual's shape (the horizontal part a quarter, and
+#     only after the pad turns);
 #   - observation clip ranges 1 m / 1 m/s instead of 3 m / 3 m/s: the guidance law does the long
 #     approach, the network needs resolution near the pad;
 #   - chase episodes mixed in: half of the linear pads run straight away for 3 s first;
@@ -38,8 +38,7 @@ env:
   guidance: {lookahead_s: 0.55, max_step_m: 0.3, max_step_speed_s: 1.0, approach_height_m: 0.35,
              descend_radius_m: 0.08, descend_radius_speed_s: 1.0, descend_radius_speed_above_mps: 0.5,
              descend_lookahead_s: 0.05, descend_step_m: 0.15, final_height_m: 0.08, final_push_m: 0.05,
-             settle_speed_mps: 0.1, settle_still_below_mps: 0.1, residual_xy_still_mps: 0.1,
-             residual_xy_full_mps: 0.15, residual_xy_gain: 0.25, residual_z_still_gain: 1.0,
+             settle_speed_mps: 0.1, settle_still_below_mps: 0.1, residual_xy_gain: 0.25,
              residual_xy_turn_window_s: 1.0, residual_xy_turn_still_mps: 0.1, residual_xy_turn_full_mps: 0.2}
   observation: {angle_rad: 0.8, velocity_xy_mps: 1.5, velocity_z_mps: 1.0, angular_velocity_rad_s: 6.0,
                 rel_position_xy_m: 1.0, rel_position_z_m: 1.0, rel_velocity_xy_mps: 1.0, rel_velocity_z_mps: 1.0}

@@ -7,12 +7,11 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
 * ``residual``: ``target = guidance + f * action_scale_m * clip(action, -1, 1)``, where
   ``guidance`` is the baseline's guidance law (:func:`guidance_target`) applied to what the
   observation already holds: the measured pad position and the pad-velocity estimate, and
-  ``f`` (per axis: :func:`residual_xy_fraction` in x and y, :func:`residual_z_fraction` in z;
-  1 unless the guidance constants say otherwise) keeps the horizontal residual off over a still
-  pad, sets its scale, and can soften the height residual there; the turn gate
-  (:func:`residual_xy_turn_fraction`, off unless set) also keeps it off while the pad runs
-  straight. Action 0 flies the guidance law; the agent learns the correction. The law's settle
-  rule (:func:`settle_hold`) applies last, to the sum, with the observation's drone velocity.
+  ``f`` is 1 in z and ``residual_xy_gain`` in x and y, times the turn gate
+  (:func:`residual_xy_turn_fraction`, off unless set), which keeps the horizontal residual off
+  while the pad runs straight (over a still pad too). Action 0 flies the guidance law; the agent
+  learns the correction. The law's settle rule (:func:`settle_hold`) applies last, to the sum,
+  with the observation's drone velocity.
 
 The target is held for one policy step. The training envs, evaluation and flight all map
 actions through :func:`action_target`; with the turn gate on, each keeps a :class:`PadTurnMemory`
@@ -210,26 +209,14 @@ def action_target(
     pad_pos = pos2 + raw2[:, _PAD_REL_POS]
     pad_vel = pad_velocity(raw2)
     base = guidance_target(pos2, pad_pos, pad_vel, guidance)
-    pad_speed_mps = np.linalg.norm(pad_vel[:, :2], axis=1)
-    fraction = np.empty_like(base)
-    fraction[:, :2] = residual_xy_fraction(pad_speed_mps, guidance)[:, None]
+    fraction = np.ones_like(base)
+    fraction[:, :2] = guidance.residual_xy_gain
     if guidance.residual_xy_turn_window_s > 0:
         if pad_turn_mps is None:
             raise ValueError("the turn gate needs the pad's velocity change (a PadTurnMemory's update)")
         fraction[:, :2] *= residual_xy_turn_fraction(np.reshape(pad_turn_mps, -1), guidance)[:, None]
-    fraction[:, 2] = residual_z_fraction(pad_speed_mps, guidance)
     target = settle_hold(base + fraction * np.atleast_2d(offset), pos2, raw2[:, _VEL], pad_pos, pad_vel, guidance)
     return target.reshape(np.shape(pos_m))
-
-
-def residual_xy_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
-    """Fraction (n,) of ``action_scale_m`` the x and y residual has at ``pad_speed_mps`` (n,) [m/s].
-
-    0 at or below ``residual_xy_still_mps``, ``residual_xy_gain`` from ``residual_xy_full_mps`` on
-    (which ``GuidanceConfig`` keeps at or above it), linear between; both speeds 0, the default:
-    ``residual_xy_gain`` everywhere.
-    """
-    return guidance.residual_xy_gain * _moving(pad_speed_mps, guidance)
 
 
 def residual_xy_turn_fraction(pad_turn_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
@@ -245,23 +232,6 @@ def residual_xy_turn_fraction(pad_turn_mps: np.ndarray, guidance: GuidanceConfig
     if guidance.residual_xy_turn_window_s <= 0:
         return np.ones_like(pad_turn_mps, dtype=float)
     return _ramp(pad_turn_mps, guidance.residual_xy_turn_still_mps, guidance.residual_xy_turn_full_mps)
-
-
-def residual_z_fraction(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
-    """Fraction (n,) of ``action_scale_m`` the z residual has at ``pad_speed_mps`` (n,) [m/s].
-
-    ``residual_z_still_gain`` at or below ``residual_xy_still_mps``, 1 from ``residual_xy_full_mps``
-    on, linear between (the horizontal residual's gate); 1 everywhere by default.
-    """
-    still_gain = guidance.residual_z_still_gain
-    return still_gain + (1.0 - still_gain) * _moving(pad_speed_mps, guidance)
-
-
-def _moving(pad_speed_mps: np.ndarray, guidance: GuidanceConfig) -> np.ndarray:
-    """(n,) in [0, 1]: how far ``pad_speed_mps`` is through the residual's still-to-full gate (1 if unset)."""
-    if guidance.residual_xy_full_mps <= 0:
-        return np.ones_like(pad_speed_mps, dtype=float)
-    return _ramp(pad_speed_mps, guidance.residual_xy_still_mps, guidance.residual_xy_full_mps)
 
 
 def _ramp(value: np.ndarray, still: float, full: float) -> np.ndarray:

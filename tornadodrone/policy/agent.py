@@ -94,7 +94,10 @@ def _action(meta: dict[str, str], source: str) -> tuple[str, GuidanceConfig]:
     except json.JSONDecodeError:
         raise PolicyError(f"{source}: metadata guidance is not JSON") from None
     except ValidationError as exc:
-        raise PolicyError(f"{source}: metadata guidance: {exc.errors()[0]['msg']}") from None
+        err = exc.errors()[0]
+        field = ".".join(str(part) for part in err["loc"])
+        where = f"guidance.{field}" if field else "guidance"  # a whole-model check has no field
+        raise PolicyError(f"{source}: metadata {where}: {err['msg']}") from None
 
 
 class Agent:
