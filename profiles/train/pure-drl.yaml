@@ -5,7 +5,11 @@
 #   - action_mode offset, no guidance law, the paper's observation clip ranges (3 m, 3 m/s);
 #   - action_scale_m 0.5 instead of the paper's 0.1: the firmware's position loop (kp 2, velocity
 #     cap 1 m/s) flies an offset of 0.1 m at 0.2 m/s, below every moving pad; 0.5 m reaches the cap;
-#   - the actor starts from a random init (zero_init_actor false), as the paper's.
+#   - the actor starts from a random init (zero_init_actor false), as the paper's;
+#   - an action cost (reward action_k 0.1 per unit of squared action): in this world offsets that
+#     jump by up to 0.5 m from one 30 Hz step to the next tip the drone past the 60 degree crash
+#     tilt (random horizontal offsets: two episodes in three), while held offsets stay below 30
+#     degrees; the cost makes the actor keep its offsets small where it does not need them.
 name: pure-drl
 seed: 1
 env:
@@ -22,7 +26,7 @@ env:
     training: {episode_prob: 0.2, step_prob: 0.2, max_force_n: 0.005}
     impeller: {rpm: 0.0, rpm_range: [3000.0, 9000.0], episode_prob: 0.5}
   realism: {base: calibrated, payload_kg: 0.0, mass_rand: 0.15}
-  reward: {zeta: 0.5, time_penalty: 0.2, precision_weight: 1.0, precision_scale_m: 0.08, centring_k: 2.0}
+  reward: {zeta: 0.5, time_penalty: 0.2, precision_weight: 1.0, precision_scale_m: 0.08, centring_k: 2.0, action_k: 0.1}
 train:
   steps: 450000
   n_envs: 32
