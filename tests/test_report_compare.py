@@ -242,6 +242,27 @@ def test_an_ablation_run_is_a_reference_named_by_its_change():
         ("agent", "no-turn: agent with residual_xy_turn_window_s=0.0", "agent")]  # the change costs precision
 
 
+def test_an_offset_agent_beside_a_residual_one_is_its_pure_drl_reference():
+    def agent_run(name: str, mode: str, offsets_cm: np.ndarray) -> EvalRun:
+        folder = Path(name)
+        return EvalRun(folder, "eval", "agent", {"SPL": ScenarioRun("SPL", folder, episodes(SEEDS, offsets_cm), {})},
+                       name=name, meta={"controller_config": {"action_mode": mode}})  # fmt: skip
+
+    residual = agent_run("agent", "residual", BASE - 1.0)
+    pure = agent_run("pure", "offset", BASE)
+    better_pure = agent_run("pure2", "offset", BASE - 2.0)
+    baseline = run("baseline", "baseline", "ekf-pid", episodes(SEEDS, BASE + 0.5))
+    assert pure.action_mode == "offset" and baseline.action_mode is None
+    table = comparison_table([residual, pure, better_pure, baseline])
+    assert list(zip(table["agent_run"], table["baseline_run"], table["winner"], strict=True)) == [
+        ("agent", "baseline: ekf-pid", "agent"), ("agent", "pure: agent", "agent"),
+        ("agent", "pure2: agent", "pure-drl")]  # fmt: skip
+    # without a residual agent the offset agents are the agents, each set against the baseline
+    alone = comparison_table([pure, better_pure, baseline])
+    assert list(zip(alone["agent_run"], alone["baseline_run"], strict=True)) == [
+        ("pure: agent", "baseline: ekf-pid"), ("pure2: agent", "baseline: ekf-pid")]
+
+
 def test_eval_guidance_changes_the_law_and_is_recorded(tmp_path):
     out = tmp_path / "ablation"
     res = CliRunner().invoke(app, ["eval", "--scenario", "spl", "--episodes", "2", "--seed", "3", "--guidance",

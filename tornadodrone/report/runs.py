@@ -48,6 +48,13 @@ class EvalRun:
         return self.kind == "eval" and bool(self.meta.get("guidance_changes"))
 
     @property
+    def action_mode(self) -> str | None:
+        """An eval run's action mode as its actor file gave it (``offset``: the paper's pure-DRL
+        formulation; ``residual``: on a guidance law); None for other runs or where run.json lacks it."""
+        config = self.meta.get("controller_config")
+        return config.get("action_mode") if self.kind == "eval" and isinstance(config, dict) else None
+
+    @property
     def is_reference(self) -> bool:
         """A run an agent is compared with: a baseline, a law alone, or an ablation."""
         return self.kind == "baseline" or self.is_law or self.is_ablation

@@ -268,9 +268,20 @@ def compare_episodes(agent: pd.DataFrame, baseline: pd.DataFrame) -> dict:
     return row
 
 
+def _pure_drl_references(runs: list[EvalRun]) -> list[EvalRun]:
+    """Offset-mode agent runs (the paper's formulation) where a residual-mode agent run is there to compare with."""
+    agents = [r for r in runs if r.kind == "eval" and not r.is_reference]
+    if not any(r.action_mode == "residual" for r in agents):
+        return []  # offset agents on their own are the agents, compared with the baseline
+    return [r for r in agents if r.action_mode == "offset"]
+
+
 def _agents_and_references(runs: list[EvalRun]) -> tuple[list[EvalRun], list[EvalRun]]:
-    """The agent runs, and what they are compared with: baseline, law-alone and ablation runs."""
-    return [r for r in runs if r.kind == "eval" and not r.is_reference], [r for r in runs if r.is_reference]
+    """The agent runs, and what they are compared with: baseline, law-alone, ablation and pure-DRL runs."""
+    pure = _pure_drl_references(runs)
+    pure_ids = {id(r) for r in pure}  # by identity: a run's fields hold DataFrames
+    agents = [r for r in runs if r.kind == "eval" and not r.is_reference and id(r) not in pure_ids]
+    return agents, [r for r in runs if r.is_reference] + pure
 
 
 def has_comparison(runs: list[EvalRun]) -> bool:
@@ -282,20 +293,24 @@ def has_comparison(runs: list[EvalRun]) -> bool:
 def comparison_table(runs: list[EvalRun]) -> pd.DataFrame:
     """Agent against each reference: one row per scenario both runs have and per (agent run, reference run) pair.
 
-    A reference is a baseline run, a law-alone run (``eval --zero-residual``) or an ablation
-    (``eval --guidance``); the ``baseline_*`` columns hold the reference, and a law-alone or
-    ablation reference that wins is named ``law`` or ``ablation``, not ``baseline``. Numbers, not
+    A reference is a baseline run, a law-alone run (``eval --zero-residual``), an ablation
+    (``eval --guidance``) or, beside a residual-mode agent, an offset-mode agent (the paper's
+    pure-DRL formulation); the ``baseline_*`` columns hold the reference, and a law-alone,
+    ablation or pure-DRL reference that wins is named ``law``, ``ablation`` or ``pure-drl``, not
+    ``baseline``. Numbers, not
     text (see :func:`compare_episodes` for each column and its unit; the columns are
     :data:`COMPARISON_COLUMNS`); :func:`comparison_display` makes the markdown.
     """
     agents, references = _agents_and_references(runs)
+    pure_ids = {id(r) for r in _pure_drl_references(runs)}
     rows = []
     for name in _scenarios(runs):
         for a in agents:
             for b in references:
                 if name in a.scenarios and name in b.scenarios:
                     row = compare_episodes(a.scenarios[name].episodes, b.scenarios[name].episodes)
-                    other = "law" if b.is_law else "ablation" if b.is_ablation else None
+                    other = ("law" if b.is_law else "ablation" if b.is_ablation
+                             else "pure-drl" if id(b) in pure_ids else None)  # fmt: skip
                     if other:  # "what the network adds" / "what the change costs": name the other side
                         row = {**row, "winner": row["winner"].replace("baseline", other),
                                "success_winner": row["success_winner"].replace("baseline", other)}  # fmt: skip
@@ -339,8 +354,9 @@ def comparison_display(df: pd.DataFrame) -> pd.DataFrame:
 
 
 COMPARISON_NOTE = (
-    f"Differences are agent - reference (a baseline, or the agent's law alone from `eval --zero-residual`: what "
-    f"the network adds): success in percentage points, touchdown offset in cm over the episodes "
+    f"Differences are agent - reference (a baseline; the agent's law alone from `eval --zero-residual`: what "
+    f"the network adds; or an offset-mode agent, the paper's pure-DRL formulation: what the law adds): "
+    f"success in percentage points, touchdown offset in cm over the episodes "
     f"both landed. Episodes are paired by episode seed (the same seed flies the same episode); the interval is a "
     f"95 % percentile bootstrap over the pairs ({BOOTSTRAP_RESAMPLES} resamples; where `pairing` says unpaired, "
     f"over each run's episodes on their own). `winner` (offset, lower wins) "
