@@ -403,7 +403,7 @@ class GuidanceConfig(_Strict):
         data = dict(data)
         for name, no_op in REMOVED_GUIDANCE_FIELDS.items():
             if name in data and data.pop(name) != no_op:
-                raise ValueError(f"{name} is no longer part of the law (the still-pad gate, docs/agent.md#ablation); "
+                raise ValueError(f"{name} is no longer part of the law (the still-pad gate, docs/agent.md); "
                                  f"only its no-op value {no_op} is read")  # fmt: skip
         return data
 

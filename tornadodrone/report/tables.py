@@ -297,9 +297,8 @@ def comparison_table(runs: list[EvalRun]) -> pd.DataFrame:
     (``eval --guidance``) or, beside a residual-mode agent, an offset-mode agent (the paper's
     pure-DRL formulation); the ``baseline_*`` columns hold the reference, and a law-alone,
     ablation or pure-DRL reference that wins is named ``law``, ``ablation`` or ``pure-drl``, not
-    ``baseline``. Numbers, not
-    text (see :func:`compare_episodes` for each column and its unit; the columns are
-    :data:`COMPARISON_COLUMNS`); :func:`comparison_display` makes the markdown.
+    ``baseline``. Numbers, not text (see :func:`compare_episodes` for each column and its unit;
+    the columns are :data:`COMPARISON_COLUMNS`); :func:`comparison_display` makes the markdown.
     """
     agents, references = _agents_and_references(runs)
     pure_ids = {id(r) for r in _pure_drl_references(runs)}
@@ -332,7 +331,7 @@ def _counts(a: int, b: int) -> str:
 def comparison_display(df: pd.DataFrame) -> pd.DataFrame:
     """The comparison table as text for markdown: each difference with its 95 % interval in brackets.
 
-    The other side is the ``reference``: a baseline run, the agent's law alone, or an ablation.
+    The other side is the ``reference``: a baseline run, the agent's law alone, an ablation, or a pure-DRL agent.
     """
     rows = []
     for _, r in df.iterrows():
