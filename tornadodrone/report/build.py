@@ -39,7 +39,7 @@ class Table(NamedTuple):
 
 
 TABLES = [
-    Table("comparison", "Agent vs baseline (and vs its law alone): paired difference per scenario",
+    Table("comparison", "Agent vs baseline and the other references: paired difference per scenario",
           tables.comparison_table,
           show=tables.comparison_display, applies=tables.has_comparison, note=tables.COMPARISON_NOTE),
     Table("table1_success", "Table I: landing success rate", tables.success_table),
