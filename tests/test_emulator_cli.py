@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from tornadodrone.link import crtp
+from tornadodrone.link.dryrun import free_port
 from tornadodrone.link.emulate import READY_PREFIX
 from tornadodrone.link.vrpn_feeder import FEEDER
 
@@ -59,9 +60,7 @@ def test_emulate_serves_reports_its_client_and_stops_on_ctrl_c():
 def test_emulate_with_vrpn_publishes_drone_and_pad(tmp_path):
     from tornadodrone.link.mocap import MotionCaptureSource
 
-    with socket.socket() as s:  # a free TCP port for the VRPN server
-        s.bind(("127.0.0.1", 0))
-        vrpn_port = s.getsockname()[1]
+    vrpn_port = free_port()  # VRPN serves UDP and TCP on it: a TCP-free port can be another test's UDP port
     prof = tmp_path / "emu.yaml"
     prof.write_text(f"name: t\nemulate: {{drone_start_m: [0.3, -0.2], vrpn: {{port: {vrpn_port}}}}}\n")
     proc = _start("--vrpn", "--profile", str(prof))
