@@ -818,7 +818,8 @@ def _one_line(text: str, limit: int = 120) -> str:
     return clean if len(clean) <= limit else clean[: limit - 3] + "..."
 
 
-def _field_path(loc: tuple[Any, ...]) -> str:
+def field_path(loc: tuple[Any, ...]) -> str:
+    """A pydantic error location as a dotted field path, on one line (``(top level)`` when empty)."""
     path = ".".join(str(p) for p in loc if not str(p).startswith("function-")) or "(top level)"
     return _one_line(path, 160)
 
@@ -837,7 +838,7 @@ def parse_profile(data: Any, source: str = "<profile>") -> Profile:
             msg = "unknown field (a typo?)"
         else:
             msg = _one_line(err["msg"].removeprefix("Value error, "), 300)
-        raise ProfileError(f"{source}: {_field_path(err['loc'])}: {msg}") from None
+        raise ProfileError(f"{source}: {field_path(err['loc'])}: {msg}") from None
     except RecursionError:
         raise ProfileError(f"{source}: nested too deeply") from None
 

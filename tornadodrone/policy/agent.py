@@ -38,7 +38,7 @@ from tornadodrone import jsonfile
 from tornadodrone.env.action import PadTurnMemory, action_target
 from tornadodrone.env.observation import OBS_DIM, OBS_LAYOUT, Measurement, normalise
 from tornadodrone.policy.actor import MlpActor, PolicyError
-from tornadodrone.profiles import ActionMode, GuidanceConfig, ObservationConfig, Profile
+from tornadodrone.profiles import ActionMode, GuidanceConfig, ObservationConfig, Profile, field_path
 
 ACT_DIM = 3
 
@@ -95,8 +95,7 @@ def _action(meta: dict[str, str], source: str) -> tuple[str, GuidanceConfig]:
         raise PolicyError(f"{source}: metadata guidance is not JSON") from None
     except ValidationError as exc:
         err = exc.errors()[0]
-        field = ".".join(str(part) for part in err["loc"])
-        where = f"guidance.{field}" if field else "guidance"  # a whole-model check has no field
+        where = f"guidance.{field_path(err['loc'])}" if err["loc"] else "guidance"  # a whole-model check has no field
         raise PolicyError(f"{source}: metadata {where}: {err['msg']}") from None
 
 

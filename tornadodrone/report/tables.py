@@ -268,20 +268,26 @@ def compare_episodes(agent: pd.DataFrame, baseline: pd.DataFrame) -> dict:
     return row
 
 
-def _pure_drl_references(runs: list[EvalRun]) -> list[EvalRun]:
-    """Offset-mode agent runs (the paper's formulation) where a residual-mode agent run is there to compare with."""
-    agents = [r for r in runs if r.kind == "eval" and not r.is_reference]
-    if not any(r.action_mode == "residual" for r in agents):
-        return []  # offset agents on their own are the agents, compared with the baseline
-    return [r for r in agents if r.action_mode == "offset"]
-
-
 def _agents_and_references(runs: list[EvalRun]) -> tuple[list[EvalRun], list[EvalRun]]:
-    """The agent runs, and what they are compared with: baseline, law-alone, ablation and pure-DRL runs."""
-    pure = _pure_drl_references(runs)
-    pure_ids = {id(r) for r in pure}  # by identity: a run's fields hold DataFrames
-    agents = [r for r in runs if r.kind == "eval" and not r.is_reference and id(r) not in pure_ids]
+    """The agent runs, and what they are compared with: baseline, law-alone, ablation and pure-DRL runs.
+
+    An offset-mode agent run (the paper's formulation) is a reference where a residual-mode agent run
+    is there to compare with it; on its own it is an agent, compared with the baseline.
+    """
+    evals = [r for r in runs if r.kind == "eval" and not r.is_reference]
+    beside_residual = any(r.action_mode == "residual" for r in evals)
+    pure = [r for r in evals if beside_residual and r.action_mode == "offset"]
+    agents = [r for r in evals if not (beside_residual and r.action_mode == "offset")]
     return agents, [r for r in runs if r.is_reference] + pure
+
+
+def _winner_name(reference: EvalRun) -> str | None:
+    """What a winning reference is called where it is not a baseline run (None: ``baseline``)."""
+    if reference.is_law:
+        return "law"
+    if reference.is_ablation:
+        return "ablation"
+    return None if reference.is_reference else "pure-drl"  # an agent run as a reference: the pure-DRL one
 
 
 def has_comparison(runs: list[EvalRun]) -> bool:
@@ -301,15 +307,13 @@ def comparison_table(runs: list[EvalRun]) -> pd.DataFrame:
     the columns are :data:`COMPARISON_COLUMNS`); :func:`comparison_display` makes the markdown.
     """
     agents, references = _agents_and_references(runs)
-    pure_ids = {id(r) for r in _pure_drl_references(runs)}
     rows = []
     for name in _scenarios(runs):
         for a in agents:
             for b in references:
                 if name in a.scenarios and name in b.scenarios:
                     row = compare_episodes(a.scenarios[name].episodes, b.scenarios[name].episodes)
-                    other = ("law" if b.is_law else "ablation" if b.is_ablation
-                             else "pure-drl" if id(b) in pure_ids else None)  # fmt: skip
+                    other = _winner_name(b)
                     if other:  # "what the network adds" / "what the change costs": name the other side
                         row = {**row, "winner": row["winner"].replace("baseline", other),
                                "success_winner": row["success_winner"].replace("baseline", other)}  # fmt: skip
