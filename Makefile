@@ -114,14 +114,19 @@ demo: setup
 	$(BIN)/tornado report runs/demo/agent runs/demo/baseline --out runs/demo/report
 	@echo "report: runs/demo/report/report.md"
 
-# The README's results table: the bundled agent, its law alone and the baseline over the ten table scenarios,
-# seeds 201-203 pooled, 500 episodes each.
+# The README's results table: the bundled agent, its law alone, the baseline and the baseline with the law's
+# feedback term (docs/controllers.md#the-feedback-term) over the ten table scenarios, seeds 201-203 pooled, 500
+# episodes each.
+FEEDBACK = --guidance feedback_gain=1 --guidance feedback_damping_s=0.5
 reproduce: setup
 	rm -rf runs/reproduce
 	$(BIN)/tornado eval --scenario table --episodes 500 --seed 201 --seeds 3 --out runs/reproduce/agent
 	$(BIN)/tornado eval --scenario table --episodes 500 --seed 201 --seeds 3 --zero-residual --out runs/reproduce/law
 	$(BIN)/tornado baseline --scenario table --episodes 500 --seed 201 --seeds 3 --out runs/reproduce/baseline
-	$(BIN)/tornado report runs/reproduce/agent runs/reproduce/law runs/reproduce/baseline --out runs/reproduce/report
+	$(BIN)/tornado baseline --scenario table --episodes 500 --seed 201 --seeds 3 $(FEEDBACK) \
+		--out runs/reproduce/baseline-feedback
+	$(BIN)/tornado report runs/reproduce/agent runs/reproduce/law runs/reproduce/baseline \
+		runs/reproduce/baseline-feedback --out runs/reproduce/report
 	@echo "table: runs/reproduce/report/comparison.md"
 
 # The bundled agent and the baseline under six conditions no training draws (faster pads, abrupt stops, longer

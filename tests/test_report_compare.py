@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from tornadodrone.cli import app
+from tornadodrone.profiles import load_profile
 from tornadodrone.report import figures
 from tornadodrone.report.runs import EvalRun, ScenarioRun, load_run
 from tornadodrone.report.tables import COMPARISON_COLUMNS, compare_episodes, comparison_table, winner
@@ -240,6 +241,23 @@ def test_an_ablation_run_is_a_reference_named_by_its_change():
     table = comparison_table([agent, ablated])
     assert list(zip(table["agent_run"], table["baseline_run"], table["winner"], strict=True)) == [
         ("agent", "no-turn: agent with residual_xy_turn_window_s=0.0", "agent")]  # the change costs precision
+
+
+def test_baseline_guidance_changes_the_law_is_recorded_and_named_in_the_report(tmp_path):
+    out = tmp_path / "fed"
+    fed = ["--guidance", "feedback_gain=1", "--guidance", "feedback_damping_s=0.5"]
+    res = CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--episodes", "2", "--seed", "3", *fed,
+                                   "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["guidance_changes"] == {"feedback_gain": 1.0, "feedback_damping_s": 0.5}
+    flown = load_profile(out / "spl" / "profile.yaml").baseline  # what the scenario flew, as its folder records it
+    assert (flown.feedback_gain, flown.feedback_damping_s, flown.final_push_m) == (1.0, 0.5, 0.3)  # the tuning kept
+    assert load_run(out).label == "fed: ekf-pid with feedback_gain=1.0, feedback_damping_s=0.5"
+    for bad, says in ((["--guidance", "residual_xy_gain=1"], "--guidance residual_xy_gain: not a baseline field"),
+                      (["--guidance", "feedback_gain=-1"], "--guidance feedback_gain:")):  # fmt: skip
+        res = CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--episodes", "1", *bad])
+        assert res.exit_code == 2 and says in res.output, res.output
 
 
 def test_an_offset_agent_beside_a_residual_one_is_its_pure_drl_reference():

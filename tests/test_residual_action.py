@@ -9,6 +9,7 @@ from tornadodrone.ekf.baseline import EkfPidBaseline
 from tornadodrone.env.action import (
     PadTurnMemory,
     action_target,
+    feedback_step,
     guidance_target,
     residual_xy_turn_fraction,
     settle_hold,
@@ -218,6 +219,41 @@ def test_the_baseline_flies_the_same_guidance_law():
     law = guidance_target(m.drone_pos, est[:, :3], est[:, 3:], prof.baseline)
     held = settle_hold(law, m.drone_pos, m.drone_vel, est[:, :3], est[:, 3:], prof.baseline)
     np.testing.assert_array_equal(got, held)
+
+
+def test_the_feedback_term_leans_against_the_offset_and_relative_velocity_clipped_per_axis():
+    drone = np.array([[0.01, -0.02, 0.5], [0.2, 0.0, 0.5], [0.0, 0.0, 0.5]])
+    vel = np.array([[0.0, 0.0, -0.3], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    pad, pad_vel = np.zeros((3, 3)), np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.1, -0.04, 0.0]])
+    assert not feedback_step(drone, vel, pad, pad_vel, GuidanceConfig()).any()  # off by default
+    got = feedback_step(drone, vel, pad, pad_vel, GuidanceConfig(feedback_gain=1.0, feedback_damping_s=0.5))
+    np.testing.assert_allclose(got, [[-0.01, 0.02, 0.0],  # back towards the pad; z untouched
+                                     [-0.025, 0.0, 0.0],  # clipped at feedback_max_m
+                                     [0.0, -0.02, 0.0]],  # velocity relative to the pad, not to the world
+                               atol=1e-12)  # fmt: skip
+
+
+def test_the_baseline_and_the_agents_law_add_the_same_feedback_term():
+    prof = load_profile(resolve_scenarios("cmpl")[0])
+    world = World(prof.env, n=3)
+    world.reset(seeds=np.arange(3, dtype=np.uint64))
+    for _ in range(30):
+        world.step(world.pos + np.array([0.05, -0.05, 0.1]))  # drift, so the drone moves
+    m = measure(world, prof.env.realism)
+    fb = {"feedback_gain": 1.0, "feedback_damping_s": 0.5}
+    plain, fed = (EkfPidBaseline(3, 1 / 30, prof.baseline.model_copy(update=u)) for u in ({}, fb))
+    for base in (plain, fed):
+        base.reset(np.ones(3, bool), m)
+    est = plain.pad_estimate
+    step = feedback_step(m.drone_pos, m.drone_vel, est[:, :3], est[:, 3:], fed.cfg)
+    assert np.abs(step[:, :2]).max() > 1e-3
+    np.testing.assert_allclose(fed.targets(m), plain.targets(m) + step, atol=1e-12)
+    g = GuidanceConfig()
+    pad_vel = m.raw_obs[:, 12:15] + m.raw_obs[:, 3:6]
+    law = action_target(m.drone_pos, np.zeros((3, 3)), 0.1, "residual", m.raw_obs, g)
+    law_fed = action_target(m.drone_pos, np.zeros((3, 3)), 0.1, "residual", m.raw_obs, g.model_copy(update=fb))
+    np.testing.assert_allclose(law_fed - law, feedback_step(m.drone_pos, m.raw_obs[:, 3:6], m.pad_pos, pad_vel,
+                                                            g.model_copy(update=fb)), atol=1e-12)  # fmt: skip
 
 
 def test_the_baseline_pushes_deeper_leads_fast_pads_and_settles_on_crazyflie_pid_only():

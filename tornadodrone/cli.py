@@ -441,18 +441,35 @@ def baseline(
     workers: WorkersOpt = 1,
     controller: ControllerOpt = None,
     seeds: EvalSeedsOpt = 1,
+    guidance: Annotated[
+        list[str] | None,
+        typer.Option(help="FIELD=VALUE: fly the baseline with this constant of its law changed, in every scenario "
+                     "(e.g. feedback_gain=1; repeat for several; null unsets).")
+    ] = None,
 ) -> None:
-    """Run the paper's EKF + PID baseline through scenarios; write a run folder and print the table."""
+    """Run the paper's EKF + PID baseline through scenarios; write a run folder and print the table.
+
+    With --guidance the baseline flies a changed law (run.json records the changes), which
+    `tornado report` names beside the unchanged baseline.
+    """
     _check_workers(workers, physics)
     from tornadodrone.ekf import EkfPidBaseline
+    from tornadodrone.ekf.baseline import with_law_changes
 
     _check_range("--episodes", episodes, 1, MAX_EPISODES)
     _check_range("--seed", seed, 0, SEED_MAX)
     make_world = _world_factory(physics, gui)
     profiles = _load_scenarios(scenario, controller, physics)
     _check_range("--seeds", seeds, 1, 64)
+    changes = _guidance_changes(guidance or [])
+    if changes:
+        try:
+            profiles = [p.model_copy(update={"baseline": with_law_changes(p.baseline, changes)}) for p in profiles]
+        except ValueError as exc:
+            _fail(str(exc))
     _run_and_print("baseline", profiles, lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), out,
-                   episodes, seed, {"physics": physics}, make_world, force, workers, seeds)  # fmt: skip
+                   episodes, seed, {"physics": physics, "guidance_changes": changes}, make_world, force, workers,
+                   seeds)  # fmt: skip
 
 
 @app.command(name="eval")

@@ -327,6 +327,15 @@ StillPadSpeed = Annotated[
 StepPerSpeed = Annotated[
     float, Field(ge=0, le=60, description="the step cap grows by this times the pad's horizontal speed (0: fixed cap)")
 ]
+# The feedback term (tornadodrone.env.action.feedback_step), shared by the agent's guidance and the baseline.
+FeedbackGain = Annotated[
+    float, Field(ge=0, le=10, description="move the target this many m per m of the drone's horizontal offset from "
+                                          "the pad, against it (0: off)"),
+]
+FeedbackDamping = Annotated[
+    float, Field(ge=0, le=10, description="... and this many m per m/s of its horizontal velocity relative to it [s]"),
+]
+FeedbackMax = Annotated[float, Field(gt=0, le=10, description="... by at most this much per axis [m]")]
 
 
 # The still-pad gate's fields, gone from the law, with the value that left it off: files written
@@ -353,6 +362,13 @@ class GuidanceConfig(_Strict):
     differences through a 50 ms low-pass, wanders past 0.05 m/s over a still pad). The defaults
     are a plain law for the firmware PID, not a tuned one (the scenarios' ``baseline.crazyflie_pid``
     holds the baseline's tuned constants).
+
+    The feedback term (``feedback_*``; off by default, in the bundled agent and in the baseline)
+    moves the target against the drone's horizontal offset from the pad and its velocity relative
+    to it, ``feedback_gain`` m per m and ``feedback_damping_s`` m per m/s, at most
+    ``feedback_max_m`` per axis (:func:`tornadodrone.env.action.feedback_step`): a stiffer, damped
+    outer loop around the firmware's position PID, which the force disturbance otherwise pushes
+    about the pad (docs/controllers.md, "The feedback term").
 
     The ``residual_*`` fields shape the residual, not the law: its x and y parts are scaled by
     ``residual_xy_gain`` (measured on the bundled network: at a quarter of the full scale it lands
@@ -381,6 +397,9 @@ class GuidanceConfig(_Strict):
     final_push_m: FinalPush = 0.05
     settle_speed_mps: SettleSpeed = None
     settle_still_below_mps: StillPadSpeed = 0.1
+    feedback_gain: FeedbackGain = 0.0
+    feedback_damping_s: FeedbackDamping = 0.0
+    feedback_max_m: FeedbackMax = 0.025
     residual_xy_gain: float = Field(
         1.0, ge=0, le=1, description="the x and y residual's scale, as a fraction of action_scale_m"
     )
@@ -525,6 +544,9 @@ class BaselineTuning(_Strict):
     final_push_m: FinalPush | None = None
     settle_speed_mps: SettleSpeed = None
     settle_still_below_mps: StillPadSpeed | None = None
+    feedback_gain: FeedbackGain | None = None
+    feedback_damping_s: FeedbackDamping | None = None
+    feedback_max_m: FeedbackMax | None = None
 
 
 class BaselineConfig(_Strict):
@@ -546,6 +568,9 @@ class BaselineConfig(_Strict):
     final_push_m: FinalPush = 0.05
     settle_speed_mps: SettleSpeed = None
     settle_still_below_mps: StillPadSpeed = 0.1
+    feedback_gain: FeedbackGain = 0.0
+    feedback_damping_s: FeedbackDamping = 0.0
+    feedback_max_m: FeedbackMax = 0.025
     crazyflie_pid: BaselineTuning | None = Field(
         None, description="constants tuned for env.controller crazyflie-pid; they replace the ones above there"
     )

@@ -7,7 +7,9 @@ steered by the guidance law :func:`tornadodrone.env.action.guidance_target` on t
 pad: over the pad's predicted position (``lookahead_s`` ahead) at ``approach_height_m``; once
 the horizontal error is under ``descend_radius_m`` it descends, and below ``final_height_m`` it
 pushes down onto the pad (aiming ``final_push_m`` under its top); with ``settle_speed_mps`` set,
-a drone swinging over a still pad first settles (:func:`tornadodrone.env.action.settle_hold`).
+a drone swinging over a still pad first settles (:func:`tornadodrone.env.action.settle_hold`);
+with ``feedback_gain`` or ``feedback_damping_s`` set, the target also leans against the drone's
+offset from the pad and its relative velocity (:func:`tornadodrone.env.action.feedback_step`).
 Targets are kept within ``max_step_m`` of the drone (plus ``max_step_speed_s`` per m/s of pad
 speed, so a fast pad can be led) so the PID never tilts past its sane range. (A ``residual``
 agent adds its action to the same law.) The model is linear, so the "EKF" is the plain Kalman filter.
@@ -18,10 +20,29 @@ from __future__ import annotations
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
+from pydantic import ValidationError
 
-from tornadodrone.env.action import guidance_target, settle_hold
+from tornadodrone.env.action import feedback_step, guidance_target, settle_hold
 from tornadodrone.env.observation import Measurement
 from tornadodrone.profiles import BaselineConfig
+
+
+def with_law_changes(cfg: BaselineConfig, changes: dict[str, object]) -> BaselineConfig:
+    """``cfg`` (as resolved for its controller) with some of its guidance constants changed.
+
+    ``changes`` maps :class:`BaselineConfig` fields to values (``tornado baseline --guidance``).
+    Raises ValueError, one line naming the field, for an unknown field or a bad value.
+    """
+    known = [name for name in BaselineConfig.model_fields if name != "crazyflie_pid"]
+    unknown = sorted(set(changes) - set(known))
+    if unknown:
+        raise ValueError(f"--guidance {unknown[0]}: not a baseline field (known: {', '.join(known)})")
+    try:
+        return BaselineConfig.model_validate({**cfg.model_dump(exclude={"crazyflie_pid"}), **changes})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(x) for x in err["loc"]) or ", ".join(changes)
+        raise ValueError(f"--guidance {where}: {err['msg']}") from None
 
 
 def make_pad_filter(dt_s: float, cfg: BaselineConfig, pad_pos: np.ndarray) -> KalmanFilter:
@@ -66,5 +87,6 @@ class EkfPidBaseline:
             kf.update(m.pad_pos[i])
             self.pad_estimate[i] = kf.x
         pad_pos, pad_vel = self.pad_estimate[:, :3], self.pad_estimate[:, 3:]
-        return settle_hold(guidance_target(m.drone_pos, pad_pos, pad_vel, cfg), m.drone_pos, m.drone_vel, pad_pos,
-                           pad_vel, cfg)  # fmt: skip
+        target = guidance_target(m.drone_pos, pad_pos, pad_vel, cfg)
+        target = target + feedback_step(m.drone_pos, m.drone_vel, pad_pos, pad_vel, cfg)
+        return settle_hold(target, m.drone_pos, m.drone_vel, pad_pos, pad_vel, cfg)

@@ -5,8 +5,9 @@ Two modes (``EnvConfig.action_mode``; an actor file records its own):
 * ``offset`` (the paper's): ``target = position + action_scale_m * clip(action, -1, 1)``, the
   measured drone position [m, world] moved by at most ``action_scale_m`` per axis;
 * ``residual``: ``target = guidance + f * action_scale_m * clip(action, -1, 1)``, where
-  ``guidance`` is the baseline's guidance law (:func:`guidance_target`) applied to what the
-  observation already holds: the measured pad position and the pad-velocity estimate, and
+  ``guidance`` is the baseline's guidance law (:func:`guidance_target`, plus its feedback term
+  :func:`feedback_step` where set) applied to what the observation already holds: the measured
+  pad position, the pad-velocity estimate and the drone's velocity, and
   ``f`` is 1 in z and ``residual_xy_gain`` in x and y, times the turn gate
   (:func:`residual_xy_turn_fraction`, off unless set), which keeps the horizontal residual off
   while the pad runs straight (over a still pad too). Action 0 flies the guidance law; the agent
@@ -47,6 +48,9 @@ class GuidanceConstants(Protocol):
     final_push_m: float
     settle_speed_mps: float | None
     settle_still_below_mps: float
+    feedback_gain: float
+    feedback_damping_s: float
+    feedback_max_m: float
 
 
 def guidance_target(drone_pos_m: np.ndarray, pad_pos_m: np.ndarray, pad_vel_mps: np.ndarray,
@@ -119,6 +123,30 @@ def settle_hold(target_m: np.ndarray, drone_pos_m: np.ndarray, drone_vel_mps: np
     out = target_m.copy()
     out[hold, 2] = np.maximum(out[hold, 2], drone_pos_m[hold, 2])
     return out
+
+
+def feedback_step(drone_pos_m: np.ndarray, drone_vel_mps: np.ndarray, pad_pos_m: np.ndarray,
+                  pad_vel_mps: np.ndarray, g: GuidanceConstants) -> np.ndarray:  # fmt: skip
+    """The law's feedback term: (n, 3) [m] to add to its target, zero in z and zero when off.
+
+    ``-(feedback_gain * offset + feedback_damping_s * relative velocity)`` in x and y, each axis
+    clipped to ``feedback_max_m``, with the drone's horizontal offset from the pad and its
+    velocity relative to it. The firmware's position PID holds its target softly against the
+    force disturbance; this outer loop stiffens and damps it over the pad. The clip keeps the
+    term a correction: unclipped, it costs the chases landings (docs/controllers.md).
+
+    Args:
+        drone_pos_m, drone_vel_mps: (n, 3) [m, m/s, world] the drone's measured position and velocity.
+        pad_pos_m, pad_vel_mps: (n, 3) [m, m/s, world] the pad-top estimate the law uses.
+        g: the law's constants.
+    """
+    step = np.zeros_like(drone_pos_m, dtype=float)
+    if g.feedback_gain == 0 and g.feedback_damping_s == 0:
+        return step
+    push = g.feedback_gain * (drone_pos_m[:, :2] - pad_pos_m[:, :2])
+    push = push + g.feedback_damping_s * (drone_vel_mps[:, :2] - pad_vel_mps[:, :2])
+    step[:, :2] = np.clip(-push, -g.feedback_max_m, g.feedback_max_m)
+    return step
 
 
 def _grown(base_m: float, per_speed_s: float, speed_mps: np.ndarray, floor_mps: float) -> np.ndarray:
@@ -208,7 +236,8 @@ def action_target(
     pos2, raw2 = np.atleast_2d(pos_m), np.atleast_2d(raw_obs)
     pad_pos = pos2 + raw2[:, _PAD_REL_POS]
     pad_vel = pad_velocity(raw2)
-    base = guidance_target(pos2, pad_pos, pad_vel, guidance)
+    base = guidance_target(pos2, pad_pos, pad_vel, guidance) + feedback_step(pos2, raw2[:, _VEL], pad_pos, pad_vel,
+                                                                             guidance)  # fmt: skip
     fraction = np.ones_like(base)
     fraction[:, :2] = guidance.residual_xy_gain
     if guidance.residual_xy_turn_window_s > 0:

@@ -63,10 +63,11 @@ class EvalRun:
     def label(self) -> str:
         """How tables and figures name the run: its name, plus ``: controller`` when the name is not the controller.
 
-        A law-alone run says so (``law: agent law alone``). Unique among the runs of a report because the names are.
+        A law-alone run says so (``law: agent law alone``), a run on a changed law names the changes
+        (``--guidance``). Unique among the runs of a report because the names are.
         """
         controller = f"{self.controller} law alone" if self.is_law else self.controller
-        if self.is_ablation:
+        if self.meta.get("guidance_changes"):  # an ablation, or a baseline on a changed law
             changes = ", ".join(f"{k}={v}" for k, v in self.meta["guidance_changes"].items())
             controller = f"{controller} with {changes}"
         return self.name if self.name == controller else f"{self.name}: {controller}"
