@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 from tornadodrone.cli import app
 from tornadodrone.profiles import load_profile
 from tornadodrone.report import figures
+from tornadodrone.report.build import run_line
 from tornadodrone.report.runs import EvalRun, ScenarioRun, load_run
 from tornadodrone.report.tables import COMPARISON_COLUMNS, compare_episodes, comparison_table, winner
 
@@ -253,7 +254,9 @@ def test_baseline_guidance_changes_the_law_is_recorded_and_named_in_the_report(t
     assert meta["guidance_changes"] == {"feedback_gain": 1.0, "feedback_damping_s": 0.5}
     flown = load_profile(out / "spl" / "profile.yaml").baseline  # what the scenario flew, as its folder records it
     assert (flown.feedback_gain, flown.feedback_damping_s, flown.final_push_m) == (1.0, 0.5, 0.3)  # the tuning kept
-    assert load_run(out).label == "fed: ekf-pid with feedback_gain=1.0, feedback_damping_s=0.5"
+    fed_run = load_run(out)
+    assert fed_run.label == "fed: ekf-pid with feedback_gain=1.0, feedback_damping_s=0.5"
+    assert "baseline, controller ekf-pid with feedback_gain=1.0, feedback_damping_s=0.5, realism" in run_line(fed_run)
     for bad, says in ((["--guidance", "residual_xy_gain=1"], "--guidance residual_xy_gain: not a baseline field"),
                       (["--guidance", "feedback_gain=-1"], "--guidance feedback_gain:")):  # fmt: skip
         res = CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--episodes", "1", *bad])

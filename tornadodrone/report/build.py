@@ -71,7 +71,7 @@ def _per_scenario(value: object) -> str:
 
 def run_line(run: EvalRun) -> str:
     """The header line of one run: name, kind, controller, realism, evaluation seed, episodes per scenario."""
-    return (f"- `{run.name}`: {run.kind}, controller {run.controller}, realism {run.realism or 'not recorded'}, "
+    return (f"- `{run.name}`: {run.kind}, controller {run.flown}, realism {run.realism or 'not recorded'}, "
             f"evaluation seed {_per_scenario(run.meta.get('seed'))}, "
             f"episodes per scenario {_per_scenario(run.meta.get('episodes'))}")  # fmt: skip
 

@@ -60,17 +60,22 @@ class EvalRun:
         return self.kind == "baseline" or self.is_law or self.is_ablation
 
     @property
-    def label(self) -> str:
-        """How tables and figures name the run: its name, plus ``: controller`` when the name is not the controller.
-
-        A law-alone run says so (``law: agent law alone``), a run on a changed law names the changes
-        (``--guidance``). Unique among the runs of a report because the names are.
-        """
+    def flown(self) -> str:
+        """The controller as it flew: ``agent``, ``agent law alone``, ``ekf-pid with feedback_gain=1.0``."""
         controller = f"{self.controller} law alone" if self.is_law else self.controller
         if self.meta.get("guidance_changes"):  # an ablation, or a baseline on a changed law
             changes = ", ".join(f"{k}={v}" for k, v in self.meta["guidance_changes"].items())
             controller = f"{controller} with {changes}"
-        return self.name if self.name == controller else f"{self.name}: {controller}"
+        return controller
+
+    @property
+    def label(self) -> str:
+        """How tables and figures name the run: its name, plus ``: controller`` (:attr:`flown`) when they differ.
+
+        A law-alone run says so (``law: agent law alone``), a run on a changed law names the changes
+        (``--guidance``). Unique among the runs of a report because the names are.
+        """
+        return self.name if self.name == self.flown else f"{self.name}: {self.flown}"
 
 
 def unique_names(folders: list[Path]) -> list[str]:
