@@ -231,6 +231,9 @@ def test_the_feedback_term_leans_against_the_offset_and_relative_velocity_clippe
                                      [-0.025, 0.0, 0.0],  # clipped at feedback_max_m
                                      [0.0, -0.02, 0.0]],  # velocity relative to the pad, not to the world
                                atol=1e-12)  # fmt: skip
+    vel[1, 0] = np.nan  # a lost velocity sample: no feedback on that axis, never a non-finite target
+    got = feedback_step(drone, vel, pad, pad_vel, GuidanceConfig(feedback_gain=1.0, feedback_damping_s=0.5))
+    assert np.isfinite(got).all() and got[1, 0] == 0.0
 
 
 def test_the_baseline_and_the_agents_law_add_the_same_feedback_term():

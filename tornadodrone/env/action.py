@@ -145,6 +145,7 @@ def feedback_step(drone_pos_m: np.ndarray, drone_vel_mps: np.ndarray, pad_pos_m:
         return step
     push = g.feedback_gain * (drone_pos_m[:, :2] - pad_pos_m[:, :2])
     push = push + g.feedback_damping_s * (drone_vel_mps[:, :2] - pad_vel_mps[:, :2])
+    push = np.where(np.isfinite(push), push, 0.0)  # a lost sample leaves the law's target as it is
     step[:, :2] = np.clip(-push, -g.feedback_max_m, g.feedback_max_m)
     return step
 
