@@ -42,6 +42,7 @@ from tornadodrone.profiles import (
     resolve_profile,
     resolve_scenarios,
     with_controller,
+    with_law_changes,
 )
 from tornadodrone.progress import make_progress
 
@@ -454,7 +455,6 @@ def baseline(
     """
     _check_workers(workers, physics)
     from tornadodrone.ekf import EkfPidBaseline
-    from tornadodrone.ekf.baseline import with_law_changes
 
     _check_range("--episodes", episodes, 1, MAX_EPISODES)
     _check_range("--seed", seed, 0, SEED_MAX)
@@ -464,7 +464,9 @@ def baseline(
     changes = _guidance_changes(guidance or [])
     if changes:
         try:
-            profiles = [p.model_copy(update={"baseline": with_law_changes(p.baseline, changes)}) for p in profiles]
+            tuned = frozenset({"crazyflie_pid"})  # already applied to the fields it tunes
+            profiles = [p.model_copy(update={"baseline": with_law_changes(p.baseline, changes, "baseline", tuned)})
+                        for p in profiles]  # fmt: skip
         except ValueError as exc:
             _fail(str(exc))
     _run_and_print("baseline", profiles, lambda prof: (lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)), out,

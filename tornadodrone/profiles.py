@@ -14,7 +14,7 @@ import math
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 import numpy as np
 import yaml
@@ -847,6 +847,28 @@ def field_path(loc: tuple[Any, ...]) -> str:
     """A pydantic error location as a dotted field path, on one line (``(top level)`` when empty)."""
     path = ".".join(str(p) for p in loc if not str(p).startswith("function-")) or "(top level)"
     return _one_line(path, 160)
+
+
+_Model = TypeVar("_Model", bound=BaseModel)
+
+
+def with_law_changes(law: _Model, changes: dict[str, object], what: str, keep: frozenset[str] = frozenset()) -> _Model:
+    """``law`` (a guidance law's constants) with some fields changed, validated afresh (``--guidance``).
+
+    ``what`` names the kind of field in errors (``guidance``, ``baseline``); ``keep`` lists fields
+    that cannot be changed and are dropped from the copy (the baseline's per-controller tuning,
+    already applied). Raises ValueError, one line naming the field, for an unknown field or a bad value.
+    """
+    known = [name for name in type(law).model_fields if name not in keep]
+    unknown = sorted(set(changes) - set(known))
+    if unknown:
+        raise ValueError(f"--guidance {unknown[0]}: not a {what} field (known: {', '.join(known)})")
+    try:
+        return type(law).model_validate({**law.model_dump(exclude=set(keep)), **changes})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(x) for x in err["loc"]) or ", ".join(changes)
+        raise ValueError(f"--guidance {where}: {err['msg']}") from None
 
 
 def parse_profile(data: Any, source: str = "<profile>") -> Profile:

@@ -20,29 +20,10 @@ from __future__ import annotations
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
-from pydantic import ValidationError
 
 from tornadodrone.env.action import feedback_step, guidance_target, settle_hold
 from tornadodrone.env.observation import Measurement
 from tornadodrone.profiles import BaselineConfig
-
-
-def with_law_changes(cfg: BaselineConfig, changes: dict[str, object]) -> BaselineConfig:
-    """``cfg`` (as resolved for its controller) with some of its guidance constants changed.
-
-    ``changes`` maps :class:`BaselineConfig` fields to values (``tornado baseline --guidance``).
-    Raises ValueError, one line naming the field, for an unknown field or a bad value.
-    """
-    known = [name for name in BaselineConfig.model_fields if name != "crazyflie_pid"]
-    unknown = sorted(set(changes) - set(known))
-    if unknown:
-        raise ValueError(f"--guidance {unknown[0]}: not a baseline field (known: {', '.join(known)})")
-    try:
-        return BaselineConfig.model_validate({**cfg.model_dump(exclude={"crazyflie_pid"}), **changes})
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        where = ".".join(str(x) for x in err["loc"]) or ", ".join(changes)
-        raise ValueError(f"--guidance {where}: {err['msg']}") from None
 
 
 def make_pad_filter(dt_s: float, cfg: BaselineConfig, pad_pos: np.ndarray) -> KalmanFilter:

@@ -38,7 +38,14 @@ from tornadodrone import jsonfile
 from tornadodrone.env.action import PadTurnMemory, action_target
 from tornadodrone.env.observation import OBS_DIM, OBS_LAYOUT, Measurement, normalise
 from tornadodrone.policy.actor import MlpActor, PolicyError
-from tornadodrone.profiles import ActionMode, GuidanceConfig, ObservationConfig, Profile, field_path
+from tornadodrone.profiles import (
+    ActionMode,
+    GuidanceConfig,
+    ObservationConfig,
+    Profile,
+    field_path,
+    with_law_changes,
+)
 
 ACT_DIM = 3
 
@@ -172,16 +179,10 @@ class Agent:
         """
         if self.action_mode != "residual":
             raise PolicyError(f"{self.source}: an offset-mode actor has no guidance law to change")
-        unknown = sorted(set(changes) - set(GuidanceConfig.model_fields))
-        if unknown:
-            raise PolicyError(f"--guidance {unknown[0]}: not a guidance field (known: "
-                              f"{', '.join(GuidanceConfig.model_fields)})")  # fmt: skip
         try:
-            guidance = GuidanceConfig.model_validate({**self.guidance.model_dump(), **changes})
-        except ValidationError as exc:
-            err = exc.errors()[0]
-            where = ".".join(str(x) for x in err["loc"]) or ", ".join(changes)
-            raise PolicyError(f"--guidance {where}: {err['msg']}") from None
+            guidance = with_law_changes(self.guidance, changes, "guidance")
+        except ValueError as exc:
+            raise PolicyError(str(exc)) from None
         return self._copy(guidance, self.zero_residual)
 
     def _copy(self, guidance: GuidanceConfig, zero_residual: bool) -> Agent:
