@@ -108,12 +108,17 @@ def test_replies_left_for_a_departed_client_cost_the_next_one_nothing(emu):
         asked += TX_QUEUE + 500
         assert emu.wait_for(lambda e, n=asked: e.counters.packets >= n, 10)
         gone.close()
-        dropped = emu.counters.tx_dropped
+        links = emu.counters.links
         c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         c.connect(emu.addr)
         c.settimeout(5.0)
         echoes = []
-        for k in range(100):
+        c.send(crtp.encode(crtp.LINKCTRL, crtp.LINK_ECHO, (1000).to_bytes(2, "little")))
+        # count drops from the new client's claim on: until then the link's pings to the departed
+        # client still meet its full queue, and each of those is dropped
+        assert emu.wait_for(lambda e, n=links: e.counters.links > n, 10)
+        dropped = emu.counters.tx_dropped
+        for k in range(1, 100):
             c.send(crtp.encode(crtp.LINKCTRL, crtp.LINK_ECHO, (1000 + k).to_bytes(2, "little")))
         for _ in range(100 + 300):  # the link's pings (10 a second) keep coming: 30 s of them means a reply was lost
             pk = crtp.parse(c.recv(64))
