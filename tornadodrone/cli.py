@@ -464,8 +464,8 @@ def baseline(
     changes = _guidance_changes(guidance or [])
     if changes:
         try:
-            tuned = frozenset({"crazyflie_pid"})  # already applied to the fields it tunes
-            profiles = [p.model_copy(update={"baseline": with_law_changes(p.baseline, changes, "baseline", tuned)})
+            tuning = frozenset({"crazyflie_pid"})  # already applied to the fields it tunes
+            profiles = [p.model_copy(update={"baseline": with_law_changes(p.baseline, changes, "baseline", tuning)})
                         for p in profiles]  # fmt: skip
         except ValueError as exc:
             _fail(str(exc))

@@ -852,22 +852,23 @@ def field_path(loc: tuple[Any, ...]) -> str:
 _Model = TypeVar("_Model", bound=BaseModel)
 
 
-def with_law_changes(law: _Model, changes: dict[str, object], what: str, keep: frozenset[str] = frozenset()) -> _Model:
+def with_law_changes(law: _Model, changes: dict[str, object], what: str,
+                     exclude: frozenset[str] = frozenset()) -> _Model:  # fmt: skip
     """``law`` (a guidance law's constants) with some fields changed, validated afresh (``--guidance``).
 
-    ``what`` names the kind of field in errors (``guidance``, ``baseline``); ``keep`` lists fields
-    that cannot be changed and are dropped from the copy (the baseline's per-controller tuning,
+    ``what`` names the kind of field in errors (``guidance``, ``baseline``); ``exclude`` lists fields
+    that cannot be changed and are left out of the copy (the baseline's per-controller tuning,
     already applied). Raises ValueError, one line naming the field, for an unknown field or a bad value.
     """
-    known = [name for name in type(law).model_fields if name not in keep]
+    known = [name for name in type(law).model_fields if name not in exclude]
     unknown = sorted(set(changes) - set(known))
     if unknown:
         raise ValueError(f"--guidance {unknown[0]}: not a {what} field (known: {', '.join(known)})")
     try:
-        return type(law).model_validate({**law.model_dump(exclude=set(keep)), **changes})
+        return type(law).model_validate({**law.model_dump(exclude=set(exclude)), **changes})
     except ValidationError as exc:
         err = exc.errors()[0]
-        where = ".".join(str(x) for x in err["loc"]) or ", ".join(changes)
+        where = field_path(err["loc"]) if err["loc"] else ", ".join(changes)  # a whole-law check names the changes
         raise ValueError(f"--guidance {where}: {err['msg']}") from None
 
 
