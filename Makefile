@@ -140,13 +140,17 @@ unseen: setup
 
 # Ten dry runs of the bundled agent on SPL (emulator seeds 1-10, cflib over UDP, sim mocap), each against the
 # simulator's own 90th-percentile touchdown offset on SPL (500 episodes of seed 201; docs/flight.md#dry-runs).
+# LAW changes the law both fly (`eval` and `fly` take the same --zero-residual and --guidance), DRY_RUNS the folder:
+#   make dry-runs LAW="--zero-residual --guidance feedback_gain=1 --guidance feedback_damping_s=0.5" DRY_RUNS=runs/dry-fed
+LAW ?=
+DRY_RUNS ?= runs/dry-runs
 dry-runs: setup
-	rm -rf runs/dry-runs
-	$(BIN)/tornado -q eval --scenario spl --episodes 500 --seed 201 --out runs/dry-runs/sim
+	rm -rf $(DRY_RUNS)
+	$(BIN)/tornado -q eval --scenario spl --episodes 500 --seed 201 $(LAW) --out $(DRY_RUNS)/sim
 	for s in 1 2 3 4 5 6 7 8 9 10; do \
-		$(BIN)/tornado fly --scenario spl --seed $$s --out runs/dry-runs/seed-$$s || echo "seed $$s: exit $$?"; \
+		$(BIN)/tornado fly --scenario spl --seed $$s $(LAW) --out $(DRY_RUNS)/seed-$$s || echo "seed $$s: exit $$?"; \
 	done
-	$(BIN)/python tools/dry_run_table.py runs/dry-runs/sim runs/dry-runs/seed-* | tee runs/dry-runs/table.md
+	$(BIN)/python tools/dry_run_table.py $(DRY_RUNS)/sim $(DRY_RUNS)/seed-* | tee $(DRY_RUNS)/table.md
 
 # What each of the law's gates and tuned terms adds: the bundled agent against itself with one switched
 # back to GuidanceConfig's plain default, 500 episodes of seed 201 per scenario (docs/agent.md#ablation).

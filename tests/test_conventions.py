@@ -65,3 +65,13 @@ def test_cflib_cache_folder_takes_the_toc_without_a_warning(tmp_path, monkeypatc
         cache.insert(0x1234ABCD, {})
     assert not [r for r in caplog.records if "Could not save cache" in r.getMessage()]
     assert (tmp_path / "tornadodrone" / "cflib" / "1234ABCD.json").is_file()
+
+
+def test_help_rewraps_each_paragraph_to_the_terminal():
+    """A docstring's line breaks are its source's, not the terminal's: each paragraph reads as one line when wide."""
+    res = CliRunner().invoke(app, ["fly", "--help"], terminal_width=1000, env={"COLUMNS": "1000"})
+    assert res.exit_code == 0
+    lines = [ln.strip(" │") for ln in res.output.splitlines()]
+    assert any(ln.startswith("Prints each flight event") and ln.endswith("run.json records the law.") for ln in lines)
+    assert any(ln.startswith("Exit codes: 0 landed on the pad") and ln.endswith("130 interrupted (landed).")
+               for ln in lines)  # fmt: skip

@@ -119,6 +119,24 @@ def test_dry_run_lands_on_static_and_moving_pad(actor, tmp_path, scenario):
     assert (flown["motor_motor_m1"] > 0).any() and (flown["pwr_pm_vbat"] < 4.2).all()
 
 
+def test_a_dry_run_flies_a_changed_law_and_its_log_says_so(tmp_path):
+    """`tornado fly --zero-residual --guidance ...` flies the law as `tornado eval` would, and records it."""
+    out = tmp_path / "fly"
+    args = ["--out", str(out), "--scenario", "spl", "--zero-residual",
+            "--guidance", "feedback_gain=1", "--guidance", "feedback_damping_s=0.5"]  # fmt: skip
+    result = cli(*args)
+    assert result.exit_code == 0, result.output
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["zero_residual"] is True
+    assert meta["guidance_changes"] == {"feedback_gain": 1.0, "feedback_damping_s": 0.5}
+    config = meta["controller_config"]
+    assert config["zero_residual"] is True and config["guidance"]["feedback_gain"] == 1.0
+    assert config["guidance"]["lookahead_s"] == Agent.load(BUNDLED_POLICY).guidance.lookahead_s  # the rest as trained
+    from tornadodrone.report.runs import load_run
+
+    assert load_run(out).flown == "agent law alone with feedback_gain=1.0, feedback_damping_s=0.5"
+
+
 def test_silent_link_aborts(actor, tmp_path):
     log = fly_profile(profile(faults={"silent_after_s": 3.5}), actor, tmp_path)
     assert log.exit_code is ExitCode.LINK_LOST and log.reason.startswith("radio link silent for")
@@ -256,6 +274,8 @@ def test_cli_bad_inputs_are_one_line_without_traceback(tmp_path):
         ([], ExitCode.BAD_INPUT, "port in 1-65535", text.replace("19850", "0")),
         ([], ExitCode.CONNECT, "unknown host", text.replace("127.0.0.1:19850", "no-such-host.invalid:19850")),
         ([], ExitCode.BAD_INPUT, "no such scenario", text.replace("scenario: lmpl", "scenario: nope")),
+        (["--guidance", "no_such_field=1", "--out", str(tmp_path / "g")], ExitCode.BAD_INPUT, "no_such_field"),
+        (["--guidance", "feedback_gain", "--out", str(tmp_path / "g")], ExitCode.BAD_INPUT, "FIELD=VALUE"),
     ]  # (args, exit code, in the message, profile text)
     for k, (args, code, needle, *prof_text) in enumerate(cases):
         prof = tmp_path / f"p{k}.yaml"

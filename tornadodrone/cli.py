@@ -10,6 +10,7 @@ caught once, in :class:`_Commands`, and printed as one line.
 from __future__ import annotations
 
 import errno
+import inspect
 import logging
 import math
 import os
@@ -17,7 +18,7 @@ import sys
 import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
-from typing import Annotated, get_args
+from typing import TYPE_CHECKING, Annotated, get_args
 
 import typer
 from rich.console import Console
@@ -45,6 +46,9 @@ from tornadodrone.profiles import (
     with_law_changes,
 )
 from tornadodrone.progress import make_progress
+
+if TYPE_CHECKING:  # the policy package pulls torch: imported where a command needs it
+    from tornadodrone.policy import Agent
 
 try:  # recent typers vendor click as typer._click and raise its UsageError; older ones raise click's
     from typer._click.exceptions import UsageError as _UsageError
@@ -515,10 +519,7 @@ def evaluate(
     try:
         agent = Agent.load(policy)
         changes = _guidance_changes(guidance or [])
-        if changes:
-            agent = agent.with_guidance(changes)
-        if zero_residual:
-            agent = agent.law_only()
+        agent = _changed_law(agent, changes, zero_residual)
         # fit refuses a scenario the agent cannot fly
         profiles = [agent.fit(prof) for prof in _load_scenarios(scenario, controller, physics)]
     except PolicyError as exc:
@@ -528,6 +529,13 @@ def evaluate(
         out, episodes, seed, {"policy": str(policy), "physics": physics, "zero_residual": zero_residual,
                               "guidance_changes": changes}, make_world, force, workers, seeds,
     )  # fmt: skip
+
+
+def _changed_law(agent: Agent, changes: dict[str, object], zero_residual: bool) -> Agent:
+    """``agent`` on its law with ``changes`` (``--guidance``), its residual zeroed with ``--zero-residual``."""
+    if changes:
+        agent = agent.with_guidance(changes)
+    return agent.law_only() if zero_residual else agent
 
 
 def _guidance_changes(items: list[str]) -> dict[str, object]:
@@ -715,10 +723,21 @@ def fly(
         int | None,
         typer.Option(help=f"Dry runs: the episode seed of the emulator's world, 0-{SEED_MAX} (default: the profile's)"),
     ] = None,
+    zero_residual: Annotated[
+        bool, typer.Option(help="Fly the agent's guidance law alone, its network's residual zeroed (residual agents).")
+    ] = False,
+    guidance: Annotated[
+        list[str] | None,
+        typer.Option(help="FIELD=VALUE: fly the agent's network on its guidance law with this field changed, as "
+                     "`tornado eval --guidance` (repeat for several); the flight log records it.")
+    ] = None,
 ) -> None:
     """Fly the agent on a Crazyflie through cflib; a profile with an `emulator` block is a dry run.
 
-    Prints each flight event as it happens ("agent takes over": airborne, Ctrl-C lands).
+    Prints each flight event as it happens ("agent takes over": airborne, Ctrl-C lands). With
+    --zero-residual or --guidance it flies the agent's law changed as `tornado eval` flies it,
+    and run.json records the law.
+
     Exit codes: 0 landed on the pad, 1 ended without a landing (landed in place; also a non-finite
     agent target), 2 bad input (profile, policy, URI, fence, --out), 3 no Crazyflie within the
     connect deadline (or the link / emulator port could not be opened), 4 battery too low, 5 radio
@@ -759,7 +778,7 @@ def fly(
             _fail(str(exc))
     path = policy or (Path(prof.flight.policy) if prof.flight.policy is not None else BUNDLED_POLICY)
     try:
-        agent = Agent.load(path)
+        agent = _changed_law(Agent.load(path), _guidance_changes(guidance or []), zero_residual)
     except PolicyError as exc:
         _fail(str(exc))
     out = out or Path("runs") / f"fly-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -814,6 +833,7 @@ def emulate(
 
     Prints "ready: URI" once it listens, then a status line (client, flight state, packets,
     garbage). The default world has a clear floor; `--scenario lmpl` flies LMPL's moving pad.
+
     Exit codes: 0 stopped by Ctrl-C / SIGTERM; 2 bad profile, option or busy port.
     """
     from tornadodrone.link.emulate import load_emulate_config, serve
@@ -981,6 +1001,18 @@ def sweep(
                    f"{best['final_success']:.1%}; actor {summary['folder']}/best.safetensors")  # fmt: skip
     typer.echo(f"{summary['finished']}/{summary['trials']} trials finished; sweep folder: {summary['folder']}")
 
+
+def _reflow_help() -> None:
+    """Each command's docstring as its help, every paragraph one line: Typer's rich help keeps a
+    docstring's line breaks, so a paragraph wrapped at 100 columns would break mid-sentence on
+    any other terminal width; rewrapped, it fits the terminal."""
+    for info in app.registered_commands:
+        if info.help is None and info.callback is not None and info.callback.__doc__:
+            paragraphs = inspect.cleandoc(info.callback.__doc__).split("\n\n")
+            info.help = "\n\n".join(" ".join(p.split()) for p in paragraphs)
+
+
+_reflow_help()
 
 if __name__ == "__main__":
     app(prog_name="tornado")

@@ -157,4 +157,7 @@ def write_flight_run(
     seed = emulator.seed if emulator is not None else None  # a dry run's world has one; a real flight none
     runfolder.write_run(folder, {"kind": "fly", "controller": "agent", "controller_config": controller,
                                  "realism": realism, "scenarios": ["FLIGHT"], "episodes": {"FLIGHT": 1},
-                                 "seed": seed, "exit_code": int(log.exit_code)})  # fmt: skip
+                                 "seed": seed, "exit_code": int(log.exit_code),
+                                 # the law as flown (`tornado fly --zero-residual / --guidance`), as eval records it
+                                 "zero_residual": bool(controller.get("zero_residual", False)),
+                                 "guidance_changes": controller.get("guidance_changes") or {}})  # fmt: skip

@@ -119,10 +119,12 @@ class Agent:
         action_mode: ``offset`` or ``residual``.
         guidance: the guidance law a ``residual`` action is added to.
         zero_residual: fly the guidance law alone (action 0), to measure what the network adds.
+        guidance_changes: the fields :meth:`with_guidance` changed from the trained law (empty: as trained).
     """
 
     name = "agent"
     zero_residual = False
+    guidance_changes: dict[str, object] = {}
 
     def __init__(
         self,
@@ -183,13 +185,15 @@ class Agent:
             guidance = with_law_changes(self.guidance, changes, "guidance")
         except ValueError as exc:
             raise PolicyError(str(exc)) from None
-        return self._copy(guidance, self.zero_residual)
+        agent = self._copy(guidance, self.zero_residual)
+        agent.guidance_changes = {**self.guidance_changes, **changes}
+        return agent
 
     def _copy(self, guidance: GuidanceConfig, zero_residual: bool) -> Agent:
         """The same network flying ``guidance``, with a fresh turn-gate memory."""
         agent = Agent(self.actor, self.source, self.action_scale_m, self.policy_hz, self.observation,
                       self.observation_layout, self.action_mode, guidance)  # fmt: skip
-        agent.zero_residual = zero_residual
+        agent.zero_residual, agent.guidance_changes = zero_residual, dict(self.guidance_changes)
         return agent
 
     # ------------------------------------------------------------------ scenario contract
@@ -218,7 +222,7 @@ class Agent:
         """What this controller flies with (``run.json``'s ``controller_config``)."""
         return {"name": self.name, "policy": self.source, "action_scale_m": self.action_scale_m,
                 "action_mode": self.action_mode, "zero_residual": self.zero_residual,
-                "guidance": self.guidance.model_dump(mode="json"),
+                "guidance": self.guidance.model_dump(mode="json"), "guidance_changes": dict(self.guidance_changes),
                 "policy_hz": self.policy_hz, "observation_layout": self.observation_layout,
                 "observation": self.observation.model_dump(mode="json")}  # fmt: skip
 

@@ -62,7 +62,8 @@ class EvalRun:
     @property
     def flown(self) -> str:
         """The controller as it flew: ``agent``, ``agent law alone``, ``ekf-pid with feedback_gain=1.0``."""
-        controller = f"{self.controller} law alone" if self.is_law else self.controller
+        law_alone = self.meta.get("zero_residual") is True  # an eval or a flight with --zero-residual
+        controller = f"{self.controller} law alone" if law_alone else self.controller
         if self.meta.get("guidance_changes"):  # an ablation, or a baseline on a changed law
             changes = ", ".join(f"{k}={v}" for k, v in self.meta["guidance_changes"].items())
             controller = f"{controller} with {changes}"
