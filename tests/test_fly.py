@@ -121,8 +121,9 @@ def test_dry_run_lands_on_static_and_moving_pad(actor, tmp_path, scenario):
 
 def test_a_dry_run_flies_a_changed_law_and_its_log_says_so(tmp_path):
     """`tornado fly --zero-residual --guidance ...` flies the law as `tornado eval` would, and records it."""
-    out = tmp_path / "fly"
-    args = ["--out", str(out), "--scenario", "spl", "--zero-residual",
+    out, prof = tmp_path / "fly", tmp_path / "dry-run.yaml"
+    prof.write_text(DRY_RUN.read_text().replace("19850", str(dryrun.free_port())))  # beside other tests' flights
+    args = ["--profile", str(prof), "--out", str(out), "--scenario", "spl", "--zero-residual",
             "--guidance", "feedback_gain=1", "--guidance", "feedback_damping_s=0.5"]  # fmt: skip
     result = cli(*args)
     assert result.exit_code == 0, result.output
