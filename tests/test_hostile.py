@@ -43,7 +43,7 @@ TRAINED_META = {k: v for k, v in training_meta(Profile()).items() if k not in ("
 
 
 def snapshot(root: Path) -> dict[str, str]:
-    """Every file under ``root`` -> a hash of its bytes (folders as "dir")."""
+    """Every file under ``root`` -> a hash of its bytes (folders as "dir", pipes as "special")."""
     out = {}
     for p in sorted(root.rglob("*")):
         rel = str(p.relative_to(root))
@@ -51,6 +51,8 @@ def snapshot(root: Path) -> dict[str, str]:
             out[rel] = "link"
         elif p.is_dir():
             out[rel] = "dir"
+        elif not p.is_file():  # a pipe: reading it would wait for a writer
+            out[rel] = "special"
         else:
             out[rel] = hashlib.sha1(p.read_bytes()).hexdigest()
     return out
@@ -512,6 +514,8 @@ def _policy(tmp: Path, how: str) -> Path:
         p.write_bytes(b"PK\x03\x04" + b"\x00" * 100)
     elif how == "missing":
         pass
+    elif how == "fifo":  # opening it for reading would wait for a writer forever
+        os.mkfifo(p)
     elif how == "scale_nan":
         actor_file(p, {"action_scale_m": "nan"})
     elif how == "policy_hz_zero":
@@ -528,8 +532,8 @@ def _policy(tmp: Path, how: str) -> Path:
 
 
 POLICY_DAMAGE = ["folder", "empty", "truncated", "huge_metadata", "header_claims_huge", "bool_weights",
-                 "int8_weights", "float16_inf", "text_file", "pickle", "torch_checkpoint", "missing", "scale_nan",
-                 "policy_hz_zero", "no_metadata"]  # fmt: skip
+                 "int8_weights", "float16_inf", "text_file", "pickle", "torch_checkpoint", "missing", "fifo",
+                 "scale_nan", "policy_hz_zero", "no_metadata"]  # fmt: skip
 
 
 @pytest.mark.parametrize("how", POLICY_DAMAGE)
@@ -537,7 +541,7 @@ POLICY_DAMAGE = ["folder", "empty", "truncated", "huge_metadata", "header_claims
 def test_bad_policy_file(tmp_path, command, how):
     p = _policy(tmp_path, how)
     args = ["eval", "--scenario", "spl", "--episodes", "1"] if command == "eval" else ["fly"]
-    needles = {"folder": ("is a folder",), "missing": ("not found",)}.get(how, ())
+    needles = {"folder": ("is a folder",), "missing": ("not found",), "fifo": ("not a regular file",)}.get(how, ())
     refused(tmp_path, [*args, "--policy", p, "--out", "o"], ("p.safetensors", *needles))
 
 

@@ -74,8 +74,9 @@ class MlpActor:
         path = Path(path)
         if path.is_dir():
             raise PolicyError(f"{path}: is a folder, not a policy file")
-        if not path.is_file():
-            raise PolicyError(f"{path}: policy file not found")
+        if not path.is_file():  # a pipe or a device would block the read, or never end
+            what = "not a regular file" if path.exists() else "policy file not found"
+            raise PolicyError(f"{path}: {what}")
         try:
             with path.open("rb") as f:
                 raw = f.read(MAX_FILE_BYTES + 1)
