@@ -124,7 +124,6 @@ class Agent:
 
     name = "agent"
     zero_residual = False
-    guidance_changes: dict[str, object] = {}
 
     def __init__(
         self,
@@ -141,6 +140,7 @@ class Agent:
         self.action_scale_m, self.policy_hz = float(action_scale_m), int(policy_hz)
         self.observation, self.observation_layout = observation, observation_layout
         self.action_mode, self.guidance = action_mode, guidance or GuidanceConfig()
+        self.guidance_changes: dict[str, object] = {}
         self._turns: PadTurnMemory | None = None  # the turn gate's memory, made for the current guidance
 
     @classmethod
