@@ -112,7 +112,6 @@ demo: setup
 	$(BIN)/tornado eval --scenario all --episodes $(DEMO_EPISODES) --seed 1 --out runs/demo/agent
 	$(BIN)/tornado baseline --scenario all --episodes $(DEMO_EPISODES) --seed 1 --out runs/demo/baseline
 	$(BIN)/tornado report runs/demo/agent runs/demo/baseline --out runs/demo/report
-	@echo "report: runs/demo/report/report.md"
 
 # The README's results table: the bundled agent, its law alone, the baseline and the baseline with the law's
 # feedback term (docs/controllers.md#the-feedback-term) over the ten table scenarios, seeds 201-203 pooled, 500
