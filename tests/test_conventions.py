@@ -1,6 +1,7 @@
 """Conventions: --version, python -m tornadodrone, logging flags, plain progress off a terminal, cflib's cache."""
 
 import logging
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -75,3 +76,13 @@ def test_help_rewraps_each_paragraph_to_the_terminal():
     assert any(ln.startswith("Prints each flight event") and ln.endswith("run.json records the law.") for ln in lines)
     assert any(ln.startswith("Exit codes: 0 landed on the pad") and ln.endswith("130 interrupted (landed).")
                for ln in lines)  # fmt: skip
+
+
+def test_a_message_is_one_line_however_long_off_a_terminal(tmp_path):
+    """`run folder: PATH` stays one line when piped (rich wraps at 80 columns off a terminal): scripts read it."""
+    out = tmp_path / ("a-folder-name-long-enough-to-pass-eighty-columns-" * 2) / "run"
+    res = subprocess.run([sys.executable, "-m", "tornadodrone", "-q", "baseline", "--scenario", "spl", "--episodes",
+                          "1", "--seed", "1", "--out", str(out)], capture_output=True, text=True, cwd=ROOT,
+                         timeout=600, env={**os.environ, "COLUMNS": "80"})  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert f"run folder: {out} (seed 1)" in res.stdout.splitlines(), res.stdout

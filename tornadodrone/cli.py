@@ -147,7 +147,7 @@ class _Console(Console):
         raise BrokenPipeError(32, "Broken pipe")
 
 
-console = _Console()
+console = _Console(soft_wrap=True)  # a message is one line however long (a path scripts read); tables fit the width
 EXIT_BAD_INPUT = 2
 _QUIET = {"on": False}  # set by --quiet: no progress bars or spinners
 
