@@ -216,10 +216,12 @@ def test_bad_profile_yaml_inside_a_run_folder(tmp_path, run_copy, command, conte
 
 
 @pytest.mark.parametrize("command", ["check", "eval", "baseline", "train", "fly", "emulate", "sweep"])
-@pytest.mark.parametrize("what", ["missing", "folder", "empty_id", "unknown_id"])
+@pytest.mark.parametrize("what", ["missing", "folder", "fifo", "empty_id", "unknown_id"])
 def test_profile_or_scenario_that_is_not_a_file(tmp_path, command, what):
-    target = {"missing": str(tmp_path / "nope.yaml"), "folder": str(tmp_path), "empty_id": "",
-              "unknown_id": "no-such-thing"}[what]  # fmt: skip
+    target = {"missing": str(tmp_path / "nope.yaml"), "folder": str(tmp_path), "fifo": str(tmp_path / "pipe.yaml"),
+              "empty_id": "", "unknown_id": "no-such-thing"}[what]  # fmt: skip
+    if what == "fifo":  # reading it would wait for a writer forever
+        os.mkfifo(target)
     args = {
         "check": ["check", target],
         "eval": ["eval", "--scenario", target, "--episodes", "1", "--out", "o"],
@@ -229,7 +231,17 @@ def test_profile_or_scenario_that_is_not_a_file(tmp_path, command, what):
         "emulate": ["emulate", "--profile", target, "--port", "0"],
         "sweep": ["sweep", "--profile", target, "--out", "o"],
     }[command]
-    refused(tmp_path, args, () if what == "empty_id" else (Path(target).name,))
+    refused(tmp_path, args, () if what == "empty_id" else (Path(target).name,) + (("not a regular file",)
+                                                                                if what == "fifo" else ()))  # fmt: skip
+
+
+@pytest.mark.parametrize("command", ["report", "replay"])
+def test_a_named_pipe_as_a_run_folders_profile(tmp_path, run_copy, command):
+    (run_copy / "spl" / "profile.yaml").unlink()
+    os.mkfifo(run_copy / "spl" / "profile.yaml")
+    args = ["report", run_copy, "--out", "o"] if command == "report" else ["replay", run_copy, "--scenario", "spl",
+                                                                            "--out", "o/x.gif"]  # fmt: skip
+    refused(tmp_path, args, ("profile.yaml", "not a regular file"))
 
 
 def test_an_empty_profile_is_refused_by_every_command(tmp_path):

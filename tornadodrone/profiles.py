@@ -995,8 +995,8 @@ def resolve_profile(name: str | Path, kind: str = "") -> ProfilePath:
     """
     path = Path(name)
     if path.suffix in (".yaml", ".yml") or path.is_file():
-        if not path.is_file():
-            raise ProfileError(f"{path}: no such profile file")
+        if not path.is_file():  # a pipe or a device would block the read
+            raise ProfileError(f"{path}: {'not a regular file' if path.exists() else 'no such profile file'}")
         return path
     for d in profile_dirs():
         candidate = (d / kind if kind else d) / f"{name}.yaml"
@@ -1015,6 +1015,8 @@ def resolve_scenarios(name: str) -> list[ProfilePath]:
         try:
             paths.append(resolve_profile(item, "scenarios"))
         except ProfileError:
+            if Path(item).suffix in (".yaml", ".yml"):
+                raise  # a path: its own reason (missing, not a regular file)
             known = ", ".join(dict.fromkeys([*SCENARIOS, *_known_ids("scenarios")]))  # the paper's first, then chase...
             raise ProfileError(f"{item}: no such scenario (known: {known}; all: the paper's eight; table: those and "
                                "the two chases; unseen: six conditions no training draws; or a .yaml path)") from None
@@ -1028,6 +1030,8 @@ def read_yaml_file(path: str | ProfilePath, what: str = "profile") -> Any:
     its contents, not a request for every default.
     """
     path = Path(path) if isinstance(path, str) else path
+    if path.exists() and not path.is_file():  # a pipe or a device would block the read
+        raise ProfileError(f"{path}: not a regular file")
     try:
         with path.open("rb") as f:
             raw = f.read(MAX_PROFILE_BYTES + 1)

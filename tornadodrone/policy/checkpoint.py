@@ -74,8 +74,8 @@ def _save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
 
 def _read_file(path: Path, reader):
     """``reader(path)``, with any failure (a missing, truncated or foreign file) as a CheckpointError naming it."""
-    if not path.is_file():
-        raise CheckpointError(f"{path}: missing from the checkpoint")
+    if not path.is_file():  # a pipe or a device in its place would block the read
+        raise CheckpointError(f"{path}: {'not a regular file' if path.exists() else 'missing from the checkpoint'}")
     try:
         return reader(path)
     except Exception as exc:  # noqa: BLE001 - torch, numpy, zipfile and safetensors each raise their own
