@@ -115,6 +115,27 @@ def test_quaternion_decompression_recovers_cflib_compression():
     assert np.allclose(back, q, atol=3e-3)
 
 
+@pytest.mark.parametrize(("sideways", "clockwise", "centre", "end", "yaw_end"), [
+    (False, False, (0.0, 0.5), (0.5, 0.5), math.pi / 2),  # forward, counter-clockwise: the centre on the left
+    (False, True, (0.0, -0.5), (0.5, -0.5), -math.pi / 2),  # forward, clockwise: on the right
+    (True, False, (-0.5, 0.0), (-0.5, 0.5), math.pi / 2),  # sideways: behind, the drone facing away from it
+])  # fmt: skip
+def test_a_spiral_is_a_quarter_circle_about_its_centre_ending_where_the_firmware_ends_it(sideways, clockwise, centre,
+                                                                                          end, yaw_end):  # fmt: skip
+    traj = fc.spiral_trajectory(np.array([0.0, 0.0, 1.0]), 0.0, sideways, clockwise, math.pi / 2, 0.5, 0.5, 0.2, 2.0)
+    pos, yaw, done = fc.trajectory_point(traj, 2.0)
+    assert done and np.allclose(pos, [*end, 1.2], atol=1e-9) and abs(yaw - yaw_end) < 1e-9
+    start, yaw0, _ = fc.trajectory_point(traj, 0.0)
+    assert np.allclose(start, [0, 0, 1]) and abs(yaw0) < 1e-12
+    radii = [np.linalg.norm(fc.trajectory_point(traj, t)[0][:2] - centre) for t in np.linspace(0, 2, 21)]
+    assert max(abs(r - 0.5) for r in radii) < 0.01  # the polynomial approximates the arc within 1 cm
+    heights = [fc.trajectory_point(traj, t)[0][2] for t in (0.5, 1.0, 1.5)]
+    assert np.allclose(heights, [1.05, 1.1, 1.15], atol=1e-9)  # the ascent is linear in time
+    wide = fc.spiral_trajectory(np.zeros(3), 0.0, False, False, 10.0, -1.0, 0.3, 0.0, 1.0)  # as the firmware clamps
+    assert np.allclose(wide.coeffs, fc.spiral_trajectory(np.zeros(3), 0.0, False, False, 2 * math.pi, 0.0, 0.3, 0.0,
+                                                         1.0).coeffs)  # fmt: skip
+
+
 def test_trajectory_evaluation_follows_its_polynomials():
     coeffs = np.zeros((2, 4, 8))
     coeffs[0, 0, 1] = 1.0  # x = t over 1 s
@@ -373,7 +394,7 @@ def test_high_level_go_to_relative_and_absolute(emu, scf):
 
 
 @pytest.mark.slow
-def test_a_compressed_trajectory_flies_and_a_spiral_is_refused(emu, scf):
+def test_a_compressed_trajectory_then_a_spiral_fly(emu, scf):
     from cflib.crazyflie.mem import CompressedSegment, CompressedStart, MemoryElement
 
     mem = scf.cf.mem.get_mems(MemoryElement.TYPE_TRAJ)[0]
@@ -392,8 +413,13 @@ def test_a_compressed_trajectory_flies_and_a_spiral_is_refused(emu, scf):
     hl.start_trajectory(2, 1.0, relative_position=True)
     end = np.array([START[0] + 0.6, START[1] + 0.4, 0.5])
     assert emu.wait_for(lambda e: e.hl_traj is None and np.linalg.norm(e.world.pos[0] - end) < 0.05, 8)
-    hl.spiral(1.0, 0.3, 0.3, 0.0, 2.0)
-    assert emu.wait_for(lambda e: any("spiral" in line for line in e.console), 2)
+    hl.spiral(math.pi / 2, 0.3, 0.3, 0.0, 0.0)  # no duration: refused, said on the console
+    assert emu.wait_for(lambda e: any("spiral not started" in line for line in e.console), 2)
+    hl.spiral(math.pi / 2, 0.3, 0.3, 0.2, 2.0)  # a quarter turn to the left about a centre 0.3 m to the left, 0.2 m up
+    assert emu.wait_for(lambda e: e.hl_traj is not None, 2)
+    assert emu.wait_for(lambda e: e.hl_traj is None and np.linalg.norm(e.world.pos[0] - (end + [0.3, 0.3, 0.2])) < 0.05,
+                        8), (emu.world.pos[0], end)  # fmt: skip
+    assert abs(emu.target_yaw_rad - math.pi / 2) < 1e-3
 
 
 @pytest.mark.slow

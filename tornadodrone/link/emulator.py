@@ -1015,8 +1015,18 @@ class CrazyflieEmulator:
         elif cmd in (crtp.HL_START_TRAJECTORY, crtp.HL_START_TRAJECTORY_2):
             self._start_trajectory(cmd, data)
         elif cmd == crtp.HL_SPIRAL:
-            self.counters.rejected += 1
-            self._print("HL: spiral is not emulated; command ignored")
+            _, _, sideways, clockwise, angle, r0, rf, ascent, duration = struct.unpack("<BBBBfffff", data[:24])
+            fc._finite(angle, r0, rf, ascent, duration)
+            if not self.motors or duration <= 0:
+                self.counters.rejected += 1
+                self._print("HL: spiral not started (not flying, or a duration that is not positive)")
+                return
+            traj = fc.spiral_trajectory(self._hl_start_point(), self.target_yaw_rad, bool(sideways), bool(clockwise),
+                                        angle, r0, rf, ascent, duration)  # fmt: skip
+            self.hl_plan = None
+            self.hl_traj = (traj, self.now(), 1.0, np.zeros(3), 0.0, False)
+            self.mode = "hl"
+            self.last_setpoint_s = self.now()
 
     def _start_trajectory(self, cmd: int, data: bytes) -> None:
         if cmd == crtp.HL_START_TRAJECTORY_2:

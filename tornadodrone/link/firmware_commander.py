@@ -195,6 +195,67 @@ def trajectory_point(traj: Trajectory | CompressedTrajectory, t_s: float) -> tup
     return values[:3], float(values[3]), t_s >= total
 
 
+def seventh_order_no_jerk(duration_s: float, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Coefficients (k, 8), ascending powers, of the degree-7 polynomials that meet position, velocity and
+    acceleration at both ends with zero jerk there (the firmware planner's ``piecewise_plan_7th_order_no_jerk``).
+
+    ``start`` and ``end`` are (3, k): rows position, velocity, acceleration; columns the axes.
+    """
+    t = float(duration_s)
+    rows = []
+    for at in (0.0, t):
+        for order in range(4):  # value, 1st, 2nd and 3rd derivative of sum c_i t^i
+            rows.append([math.perm(i, order) * at ** (i - order) if i >= order else 0.0 for i in range(8)])
+    a = np.array(rows)
+    zero = np.zeros((1, np.shape(start)[1]))
+    b = np.vstack([start, zero, end, zero])  # (8, k)
+    return np.linalg.solve(a, b).T
+
+
+def spiral_trajectory(pos0: np.ndarray, yaw0_rad: float, sideways: bool, clockwise: bool, angle_rad: float,
+                      r0_m: float, rf_m: float, ascent_m: float, duration_s: float) -> Trajectory:  # fmt: skip
+    """The high-level commander's spiral as one poly4d piece: from ``pos0`` [m] at ``yaw0_rad``, turn
+    ``angle_rad`` (at most 2 pi either way) about a centre ``r0_m`` away, the radius going to ``rf_m`` and the
+    height changing by ``ascent_m`` over ``duration_s``; forward (the drone faces along its path) or
+    ``sideways`` (it faces along the radius). The yaw turns with the path.
+
+    The geometry follows the firmware planner's ``plan_spiral_from`` (planner.c): forward, the centre is
+    to the drone's left (counter-clockwise) or right (``clockwise``); sideways, behind it (counter-clockwise)
+    or ahead of it (``clockwise``). The piece is a degree-7 polynomial through the spiral's end points,
+    velocities and accelerations, exact at both ends and an approximation between (the firmware's
+    documentation advises segments of 90 degrees or less).
+    """
+    angle = min(max(angle_rad, -2 * math.pi), 2 * math.pi)
+    r0, rf = max(r0_m, 0.0), max(rf_m, 0.0)
+    sense = 1.0 if clockwise else -1.0
+    omega = -sense * angle / duration_s  # [rad/s] yaw rate, and the rate of the angle about the centre
+    dr, dz = (rf - r0) / duration_s, ascent_m / duration_s
+    phi0 = math.atan2(math.sin(yaw0_rad), math.cos(yaw0_rad))
+    phif = phi0 - sense * angle
+
+    def rel(phi: float, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration (x, y) relative to the centre at angle ``phi`` and radius ``r``."""
+        c, s_ = math.cos(phi), math.sin(phi)
+        if sideways:
+            p = np.array([-sense * r * c, -sense * r * s_])
+            v = sense * np.array([r * s_ * omega - dr * c, -r * c * omega - dr * s_])
+            a = sense * np.array([r * c * omega**2 + 2 * dr * s_ * omega, r * s_ * omega**2 - 2 * dr * c * omega])
+        else:
+            p = np.array([-sense * r * s_, sense * r * c])
+            v = np.array([-sense * (r * c * omega + dr * s_), sense * (-r * s_ * omega + dr * c)])
+            a = sense * np.array([r * s_ * omega**2 - 2 * dr * c * omega, -r * c * omega**2 - 2 * dr * s_ * omega])
+        return p, v, a
+
+    p0, v0, a0 = rel(phi0, r0)
+    pf, vf, af = rel(phif, rf)
+    centre = np.asarray(pos0[:2], float) - p0
+    z0 = float(pos0[2])
+    start = np.array([[*(centre + p0), z0, phi0], [*v0, dz, omega], [*a0, 0.0, 0.0]])
+    end = np.array([[*(centre + pf), z0 + ascent_m, phif], [*vf, dz, omega], [*af, 0.0, 0.0]])
+    coeffs = seventh_order_no_jerk(duration_s, start, end)  # (4, 8): x, y, z, yaw
+    return Trajectory(coeffs[None], np.array([float(duration_s)]))
+
+
 class CompressedTrajectory(NamedTuple):
     """A compressed trajectory (cflib ``CompressedStart`` + ``CompressedSegment``): per segment a
     Bezier curve per axis from the previous segment's end. ``controls[k][a]`` holds the control
