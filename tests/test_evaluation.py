@@ -176,3 +176,31 @@ def test_baseline_seeds_option_records_every_seed(tmp_path):
     assert run["seed"] == [11, 12, 13] and run["episodes"] == {"SPL": 9}
     line = one_line_error(CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--seeds", "2", "--workers", "2"]))
     assert "--seeds 2 with --workers 2" in line
+
+
+def test_an_interrupted_suite_keeps_what_finished_as_a_run_a_report_reads(tmp_path):
+    from tornadodrone.evaluation.suite import RunInterrupted, run_suite
+    from tornadodrone.report.build import run_line
+    from tornadodrone.report.runs import load_run
+
+    profiles = [load_profile(p) for p in resolve_scenarios("table")][:3]
+    calls = []
+
+    def controller_for(prof):  # Ctrl-C while the second scenario starts
+        calls.append(prof.name)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)
+
+    with pytest.raises(RunInterrupted, match=r"holds the 1 of 3 scenarios that finished \(not run: LMPL, CMPL\)") as e:
+        run_suite(profiles, controller_for, "baseline", tmp_path / "bl", 2, 1)
+    assert e.value.exit_code == 130
+    meta = json.loads((tmp_path / "bl" / "run.json").read_text())
+    assert meta["scenarios"] == ["SPL"] and meta["interrupted"] == {"scenarios_not_run": ["LMPL", "CMPL"]}
+    run = load_run(tmp_path / "bl")
+    assert list(run.scenarios) == ["SPL"] and run_line(run).endswith("; interrupted, not run: LMPL, CMPL")
+    calls.clear()
+    calls.append("first")  # the next call is the second: interrupted before any scenario finished
+    with pytest.raises(RunInterrupted, match="before the first scenario finished"):
+        run_suite(profiles, controller_for, "baseline", tmp_path / "none", 2, 1)
+    assert not (tmp_path / "none" / "run.json").exists()

@@ -730,6 +730,35 @@ def test_emulate_on_port_0_listens_on_a_free_port_and_sigterm_is_exit_0(tmp_path
     assert proc.returncode == 0 and "Traceback" not in out + err, (proc.returncode, err)
 
 
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signalled_baseline_keeps_the_scenarios_that_finished_as_a_run(tmp_path, sig):
+    """SIGTERM ends a command as Ctrl-C does: one line, exit 130, and what finished is a run a report reads."""
+    import signal
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    args = ["baseline", "--scenario", "table", "--episodes", "100", "--seed", "1", "--out", "bl"]
+    proc = subprocess.Popen([sys.executable, "-m", "tornadodrone.cli", *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
+    try:
+        for line in proc.stdout:  # the progress lines: LMPL's first one means SPL's folder is written
+            if line.startswith("LMPL:"):
+                break
+        proc.send_signal(getattr(signal, sig))
+        rest = proc.stdout.read()
+        proc.wait(timeout=120)
+    finally:
+        proc.kill()
+    errors = [ln for ln in rest.splitlines() if ln.startswith("error:")]
+    assert proc.returncode == 130 and "Traceback" not in rest, (proc.returncode, rest[-2000:])
+    assert len(errors) == 1 and "bl holds the" in errors[0] and "not run: " in errors[0], errors
+    assert "CHASE-WD-8500" in errors[0]
+    meta = json.loads((tmp_path / "bl" / "run.json").read_text())
+    assert meta["scenarios"][0] == "SPL" and "CHASE-WD-8500" in meta["interrupted"]["scenarios_not_run"]
+    rc, out, err = run_cli(["report", "bl", "--out", "rep"], tmp_path, timeout_s=300)
+    assert rc == 0, err
+    assert "; interrupted, not run: " in (tmp_path / "rep" / "report.md").read_text()
+
+
 # --- run files that are not what they claim ------------------------------------------------------
 def _one_run(tmp_path):
     from tornadodrone.ekf import EkfPidBaseline

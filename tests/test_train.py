@@ -131,3 +131,34 @@ def test_short_run_writes_sb3_tags_once_per_step_and_the_last_evaluation(tmp_pat
         assert len(steps) == len(set(steps)), f"{tag} logged more than once at a step: {steps}"
     assert max(scalars["eval/success_mean"]) == result.steps  # the final evaluation reached TensorBoard
     assert len(scalars["eval/success_mean"]) >= 2
+
+
+@pytest.mark.slow
+def test_sigterm_checkpoints_where_training_stopped_and_resume_goes_on(tmp_path):
+    """SIGTERM (a scheduler's stop, or Ctrl-C) checkpoints the step it came at, not only every checkpoint_every_s."""
+    import yaml
+
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(dict(TINY, train={**TINY["train"], "steps": 200000})))  # no periodic checkpoint
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "tornadodrone.cli", "train"]
+    proc = subprocess.Popen([*cmd, "--profile", str(path), "--out", str(run)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)  # fmt: skip
+    try:
+        for line in proc.stdout:  # the first progress line of the learning phase: the signal lands inside learn()
+            if line.startswith("training:") and "learning" in line:
+                break
+        proc.send_signal(signal.SIGTERM)
+        rest = proc.stdout.read()
+        proc.wait(timeout=120)
+    finally:
+        proc.kill()
+    errors = [ln for ln in rest.splitlines() if ln.startswith("error:")]
+    assert proc.returncode == 130 and "Traceback" not in rest, (proc.returncode, rest[-2000:])
+    assert len(errors) == 1 and f"tornado train --resume {run}" in errors[0], errors
+    stopped_at = json.loads((run / "checkpoint" / "state.json").read_text())["num_timesteps"]
+    assert stopped_at > TINY["train"]["learning_starts"] and not (run / "final.safetensors").exists()
+    done = subprocess.run([*cmd, "--resume", str(run), "--steps", str(stopped_at + 500)], capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads((run / "train.json").read_text())["steps"] >= stopped_at + 500

@@ -14,7 +14,9 @@ import inspect
 import logging
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
@@ -26,7 +28,7 @@ from rich.table import Table
 from typer.core import TyperGroup
 
 import tornadodrone
-from tornadodrone.errors import BadInputError, ExitCode, TornadoError
+from tornadodrone.errors import BadInputError, ExitCode, TornadoError, raise_interrupt
 from tornadodrone.outdir import prepare_output_folder, release_folders, run_entries
 from tornadodrone.profiles import (
     DRY_RUN_MOCAP,
@@ -96,10 +98,13 @@ class _Commands(TyperGroup):
         return super().parse_args(ctx, args)
 
     def invoke(self, ctx):  # noqa: ANN001, ANN201 - click's signature
+        previous = _sigterm_as_ctrl_c()
         try:
             return self._invoke(ctx)
         finally:
             release_folders()  # the command's output folders, for the next command in this process
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     def _invoke(self, ctx):  # noqa: ANN001, ANN202
         try:
@@ -111,7 +116,7 @@ class _Commands(TyperGroup):
             where = f"tornado {exc.ctx.info_name}: " if exc.ctx is not None else ""
             _error(f"{where}{' '.join(exc.format_message().split())} (see --help)")
             raise typer.Exit(ExitCode.BAD_INPUT) from None
-        except KeyboardInterrupt:  # Ctrl-C (and SIGTERM where Ray runs): one line; `finally` blocks ran
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM (_sigterm_as_ctrl_c): one line; `finally` blocks ran
             _error(f"tornado {ctx.invoked_subcommand or ''}: interrupted")
             raise typer.Exit(ExitCode.INTERRUPTED) from None
         except BrokenPipeError:  # the reader of stdout went away (`tornado ... | head -1`)
@@ -128,6 +133,15 @@ class _Commands(TyperGroup):
             _error(f"{where}{exc.strerror or exc}")
             output = stdout or exc.errno in _OUTPUT_ERRNOS
             raise typer.Exit(ExitCode.OUTPUT if output else ExitCode.BAD_INPUT) from None
+
+
+def _sigterm_as_ctrl_c():  # noqa: ANN202 - a signal handler, or None
+    """SIGTERM ends a command as Ctrl-C does: its ``finally`` blocks flush and release what it holds, one line,
+    exit 130 (a flight lands; the emulator stops, exit 0: each installs its own). Returns the handler it replaced,
+    or None where it left the signal alone (not the main thread, or a handler already set)."""
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
+        return None
+    return signal.signal(signal.SIGTERM, raise_interrupt)
 
 
 app = typer.Typer(

@@ -48,6 +48,11 @@ class MissingExtraError(BadInputError):
     """An optional dependency (a pip extra) is not installed (exit 2); the message names the install command."""
 
 
+def raise_interrupt(signum: int, frame: object) -> None:
+    """A signal handler that ends the command as Ctrl-C does (a ``KeyboardInterrupt``: ``finally`` blocks run)."""
+    raise KeyboardInterrupt
+
+
 @contextmanager
 def writing(path: str | Path) -> Iterator[None]:
     """Name ``path`` in an ``OSError`` raised inside (a full disk or a file-size limit names no file by itself)."""

@@ -70,10 +70,15 @@ def _per_scenario(value: object) -> str:
 
 
 def run_line(run: EvalRun) -> str:
-    """The header line of one run: name, kind, controller, realism, evaluation seed, episodes per scenario."""
-    return (f"- `{run.name}`: {run.kind}, controller {run.flown}, realism {run.realism or 'not recorded'}, "
+    """The header line of one run: name, kind, controller, realism, evaluation seed, episodes per scenario;
+    for a run cut short by Ctrl-C or SIGTERM, the scenarios it did not run."""
+    line = (f"- `{run.name}`: {run.kind}, controller {run.flown}, realism {run.realism or 'not recorded'}, "
             f"evaluation seed {_per_scenario(run.meta.get('seed'))}, "
             f"episodes per scenario {_per_scenario(run.meta.get('episodes'))}")  # fmt: skip
+    cut = run.meta.get("interrupted")
+    if isinstance(cut, dict):
+        line += f"; interrupted, not run: {_per_scenario(cut.get('scenarios_not_run'))}"
+    return line
 
 
 def _slug(name: str) -> str:

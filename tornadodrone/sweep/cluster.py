@@ -14,7 +14,7 @@ import sys
 import threading
 from types import ModuleType
 
-from tornadodrone.errors import BadInputError, MissingExtraError
+from tornadodrone.errors import BadInputError, MissingExtraError, raise_interrupt
 from tornadodrone.sweep.reaper import start_reaper
 
 # Ray's object store defaults to 30 % of RAM; our trials pass folders, not big objects.
@@ -79,17 +79,13 @@ def connect(address: str | None = None, num_cpus: int | None = None, needed_by: 
     return ray
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def _end_on_sigterm() -> None:
     """SIGTERM ends the command as Ctrl-C does (its ``finally`` blocks stop Ray), in one line, exit 130.
 
     ``ray.init`` installs a handler of its own that prints a native stack trace and kills the process.
     """
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _interrupt)
+        signal.signal(signal.SIGTERM, raise_interrupt)
 
 
 def shutdown() -> None:
