@@ -389,6 +389,12 @@ def test_high_level_go_to_relative_and_absolute(emu, scf):
     assert emu.wait_for(lambda e: np.linalg.norm(e.world.pos[0] - [-0.3, 0, 0.6]) < 0.05, 6)
     hl.go_to(0.2, 0.4, 0.9, 0.0, 1.5)
     assert emu.wait_for(lambda e: np.linalg.norm(e.world.pos[0] - [0.2, 0.4, 0.9]) < 0.05, 6)
+    hl.go_to(0.2, 0.0, 0.9, 0.0, 1.5, linear=True)  # a straight line at constant speed
+    assert emu.wait_for(lambda e: e.hl_plan is not None and e.hl_plan.linear, 2)
+    plan = emu.hl_plan
+    quarter, _, _ = fc.plan_point(plan, plan.t0_s + plan.duration_s / 4)
+    assert np.allclose(quarter, plan.start + (plan.end - plan.start) / 4)  # a smooth step would be at 0.1 of the way
+    assert emu.wait_for(lambda e: np.linalg.norm(e.world.pos[0] - [0.2, 0.0, 0.9]) < 0.05, 6)
     hl.land(0.0, 1.5)
     assert emu.wait_for(lambda e: not e.motors, 6), (emu.world.pos[0], emu.target, emu.hl_plan, emu.mode)
 

@@ -992,16 +992,16 @@ class CrazyflieEmulator:
             self._plan(start, end, yaw_end, duration, land)
         elif cmd in (crtp.HL_GO_TO, crtp.HL_GO_TO_2):
             if cmd == crtp.HL_GO_TO_2:
-                _, _, relative, _linear, x, y, z, yaw, duration = struct.unpack("<BBBBfffff", data[:24])
+                _, _, relative, linear, x, y, z, yaw, duration = struct.unpack("<BBBBfffff", data[:24])
             else:
-                _, _, relative, x, y, z, yaw, duration = struct.unpack("<BBBfffff", data[:23])
+                (_, _, relative, x, y, z, yaw, duration), linear = struct.unpack("<BBBfffff", data[:23]), 0
             fc._finite(x, y, z, yaw, duration)
             if not self.motors:
                 return  # the firmware's go_to needs a flying drone (take off first)
             start = self._hl_start_point()
             end = start + np.array([x, y, z]) if relative else np.array([x, y, z])
             yaw_end = self.target_yaw_rad + yaw if relative else yaw
-            self._plan(start, self._clip_target(end), yaw_end, duration, False)
+            self._plan(start, self._clip_target(end), yaw_end, duration, False, bool(linear))
         elif cmd == crtp.HL_DEFINE_TRAJECTORY:
             _, traj_id, location, kind, offset, n_pieces = struct.unpack("<BBBBIB", data[:10])
             if location != crtp.TRAJ_LOCATION_MEM or traj_id >= MAX_TRAJECTORIES or kind not in (
@@ -1055,9 +1055,11 @@ class CrazyflieEmulator:
         """Where a new high-level segment starts: the current target while flying, else the drone."""
         return self.target.copy() if self.motors else self.world.pos[0].copy()
 
-    def _plan(self, start: np.ndarray, end: np.ndarray, yaw_end: float, duration_s: float, land: bool) -> None:
+    def _plan(self, start: np.ndarray, end: np.ndarray, yaw_end: float, duration_s: float, land: bool,
+              linear: bool = False) -> None:  # fmt: skip
         self.hl_traj = None
-        self.hl_plan = fc.Plan(start, end, self.target_yaw_rad, yaw_end, self.now(), max(duration_s, 0.05), land)
+        self.hl_plan = fc.Plan(start, end, self.target_yaw_rad, yaw_end, self.now(), max(duration_s, 0.05), land,
+                               linear)  # fmt: skip
         self.mode = "hl"
         self.last_setpoint_s = self.now()
 

@@ -150,12 +150,13 @@ class Plan(NamedTuple):
     t0_s: float
     duration_s: float
     land: bool = False
+    linear: bool = False  # go_to(linear=True): constant velocity from start to end (the firmware plans the line)
 
 
 def plan_point(plan: Plan, now_s: float) -> tuple[np.ndarray, float, bool]:
     """(position [m], yaw [rad], finished) of ``plan`` at ``now_s``."""
     s = (now_s - plan.t0_s) / plan.duration_s
-    k = smooth_step(s)
+    k = min(max(s, 0.0), 1.0) if plan.linear else smooth_step(s)
     return plan.start + (plan.end - plan.start) * k, plan.yaw_start + (plan.yaw_end - plan.yaw_start) * k, s >= 1.0
 
 
