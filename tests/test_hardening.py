@@ -594,3 +594,18 @@ def test_nan_or_text_traces_are_one_line_in_report_and_replay(tmp_path, damage):
     line = error_line(invoke("report", out, "--out", tmp_path / "rep"))
     assert str(path) in line and ("NaN" in line or "want numbers" in line)
     assert str(path) in error_line(invoke("replay", out, "--scenario", "spl"))
+
+
+@pytest.mark.parametrize(("text", "needles"), [
+    ("name: no\n", ("name:", "got False", "quote it")),  # YAML 1.1 reads an unquoted no as false
+    ("name: x\nseed: 1e3\n", ("seed:", "got '1e3'", "1.0e+3")),  # ... and 1e3 as text
+    ("name: x\nenv: {policy_hz: 30.5}\n", ("env.policy_hz:", "got 30.5")),
+])  # fmt: skip
+def test_a_wrongly_typed_value_says_what_yaml_read(tmp_path, text, needles):
+    path = tmp_path / "p.yaml"
+    path.write_text(text)
+    with pytest.raises(ProfileError) as exc:
+        load_profile(path)
+    for needle in needles:
+        assert needle in str(exc.value), str(exc.value)
+    assert "\n" not in str(exc.value)

@@ -11,6 +11,7 @@ Units are SI and in the field names; angles in profiles are degrees (``_deg``), 
 from __future__ import annotations
 
 import math
+import re
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -885,10 +886,24 @@ def parse_profile(data: Any, source: str = "<profile>") -> Profile:
         if err["type"] == "extra_forbidden":
             msg = "unknown field (a typo?)"
         else:
-            msg = _one_line(err["msg"].removeprefix("Value error, "), 300)
+            msg = _one_line(err["msg"].removeprefix("Value error, "), 300) + _what_yaml_read(err)
         raise ProfileError(f"{source}: {field_path(err['loc'])}: {msg}") from None
     except RecursionError:
         raise ProfileError(f"{source}: nested too deeply") from None
+
+
+def _what_yaml_read(err: dict) -> str:
+    """For a wrongly typed scalar, what YAML made of it: `` (got 'x')``, with a hint where YAML 1.1 surprises
+    (an unquoted no/off is false, 1e3 is text); else ''."""
+    value = err.get("input")
+    if not err["type"].endswith(("_type", "_parsing")) or not isinstance(value, str | int | float | bool):
+        return ""
+    got = f" (got {value!r}"[:60]
+    if isinstance(value, bool) and err["type"].startswith("string"):
+        return got + ": YAML reads an unquoted yes/no/on/off as true/false; quote it)"
+    if isinstance(value, str) and re.fullmatch(r"[-+]?[0-9.]+[eE][-+]?[0-9]+", value.strip()):
+        return got + ": YAML reads an exponent as a number only with a dot and a sign, 1.0e+3; or write 1000)"
+    return got + ")"
 
 
 def parse_yaml_text(text: str, source: str = "<profile>") -> Any:
