@@ -235,6 +235,15 @@ def test_profile_or_scenario_that_is_not_a_file(tmp_path, command, what):
                                                                                 if what == "fifo" else ()))  # fmt: skip
 
 
+@pytest.mark.parametrize("command", ["check", "replay", "emulate"])
+def test_a_named_pipe_as_an_output_or_state_file_is_refused_not_waited_on(tmp_path, run_copy, command):
+    os.mkfifo(tmp_path / "pipe.gif")  # opening it to write would wait for a reader forever
+    args = {"check": ["check", "scenarios/spl", "--resolved", "pipe.gif"],
+            "replay": ["replay", run_copy, "--scenario", "spl", "--out", "pipe.gif"],
+            "emulate": ["emulate", "--port", "0", "--state", "pipe.gif"]}[command]  # fmt: skip
+    refused(tmp_path, args, ("pipe.gif", "not a regular file"))
+
+
 @pytest.mark.parametrize("command", ["report", "replay"])
 def test_a_named_pipe_as_a_run_folders_profile(tmp_path, run_copy, command):
     (run_copy / "spl" / "profile.yaml").unlink()

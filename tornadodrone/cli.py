@@ -268,14 +268,14 @@ def check(
         prof = parse_profile(data, str(profile))
     except BadInputError as exc:
         _fail(str(exc))
+    if resolved is not None:  # first: "ok" is said only when all that was asked is done
+        dump_profile(prof, resolved)
     env = prof.env
     console.print(
         f"{profile}: ok — '{prof.name}', pad {'/'.join(env.pad.motions)}, "
         f"impeller {env.wind.impeller.rpm:.0f} rpm, training wind {'on' if env.wind.training else 'off'}, "
         f"{env.policy_hz} Hz policy over {env.physics_hz} Hz physics"
     )
-    if resolved is not None:
-        dump_profile(prof, resolved)
 
 
 def _check_sweep(data: dict, path: Path, resolved: Path | None) -> None:

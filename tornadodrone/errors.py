@@ -53,6 +53,15 @@ def raise_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def refuse_special_file(path: str | Path) -> None:
+    """Raise :class:`BadInputError` if ``path`` exists as a named pipe, a socket or a device: opening one to read
+    or write waits for the other end, so a command would hang rather than fail (a folder or a missing path is
+    left to the caller)."""
+    p = Path(path)
+    if p.exists() and not p.is_file() and not p.is_dir():
+        raise BadInputError(f"{p}: not a regular file (a pipe or a device)")
+
+
 @contextmanager
 def writing(path: str | Path) -> Iterator[None]:
     """Name ``path`` in an ``OSError`` raised inside (a full disk or a file-size limit names no file by itself)."""

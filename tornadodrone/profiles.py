@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, field_validator, model_validator
 
-from tornadodrone.errors import BadInputError
+from tornadodrone.errors import BadInputError, refuse_special_file
 
 
 class ProfileError(BadInputError):
@@ -1084,6 +1084,7 @@ def with_controller(profile: Profile, controller: str, source: str = "--controll
 def dump_profile(profile: Profile, path: str | Path) -> None:
     """Write the resolved profile (every default filled in) as YAML; an unwritable path is a BadInputError."""
     text = yaml.safe_dump(profile.model_dump(mode="json"), sort_keys=False)
+    refuse_special_file(path)
     try:
         Path(path).write_text(text)
     except OSError as exc:

@@ -377,6 +377,8 @@ class CrazyflieEmulator:
         path = self.state_path
         if path is None or not path.exists():
             return None, {}
+        if not path.is_file():  # a pipe would block the read
+            raise ValueError(f"{path}: not an emulator state file (not a regular file)")
         try:
             raw = jsonfile.loads(path.read_text())
             eeprom = bytearray.fromhex(raw["eeprom"])

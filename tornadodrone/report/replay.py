@@ -16,7 +16,7 @@ import numpy as np
 
 from tornadodrone.env import wind
 from tornadodrone.env.render import SceneFrame, SceneRenderer, scene_limits
-from tornadodrone.errors import writing
+from tornadodrone.errors import refuse_special_file, writing
 from tornadodrone.profiles import load_profile
 from tornadodrone.report.runs import EvalRun, ReportError, ScenarioRun, load_run
 
@@ -103,6 +103,7 @@ def _check_writable(out: Path) -> None:
 
     Its folder a file, a name too long, no access: refused at once, not after a minute of drawing.
     """
+    refuse_special_file(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     existed = out.exists()
     with writing(out), open(out, "ab"):
