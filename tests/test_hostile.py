@@ -15,6 +15,7 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -24,6 +25,7 @@ import forked_cli
 import numpy as np
 import pytest
 from safetensors.numpy import save_file
+from signalled import signal_on_line
 from typer.testing import CliRunner
 
 from tornadodrone.cli import app
@@ -742,23 +744,11 @@ def test_emulate_on_port_0_listens_on_a_free_port_and_sigterm_is_exit_0(tmp_path
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
 def test_a_signalled_baseline_keeps_the_scenarios_that_finished_as_a_run(tmp_path, sig):
     """SIGTERM ends a command as Ctrl-C does: one line, exit 130, and what finished is a run a report reads."""
-    import signal
-
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     args = ["baseline", "--scenario", "table", "--episodes", "100", "--seed", "1", "--out", "bl"]
-    proc = subprocess.Popen([sys.executable, "-m", "tornadodrone.cli", *args], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
-    try:
-        for line in proc.stdout:  # the progress lines: LMPL's first one means SPL's folder is written
-            if line.startswith("LMPL:"):
-                break
-        proc.send_signal(getattr(signal, sig))
-        rest = proc.stdout.read()
-        proc.wait(timeout=120)
-    finally:
-        proc.kill()
-    errors = [ln for ln in rest.splitlines() if ln.startswith("error:")]
-    assert proc.returncode == 130 and "Traceback" not in rest, (proc.returncode, rest[-2000:])
+    code, rest, errors = signal_on_line(args, tmp_path, lambda line: line.startswith("LMPL:"),  # SPL's folder written
+                                        getattr(signal, sig), env)  # fmt: skip
+    assert code == 130 and "Traceback" not in rest, (code, rest[-2000:])
     assert len(errors) == 1 and "bl holds the" in errors[0] and "not run: " in errors[0], errors
     assert "CHASE-WD-8500" in errors[0]
     meta = json.loads((tmp_path / "bl" / "run.json").read_text())

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from signalled import signal_on_line
 
 from tornadodrone.env.vec_env import TornadoVecEnv
 from tornadodrone.policy import MlpActor
@@ -141,23 +142,14 @@ def test_sigterm_checkpoints_where_training_stopped_and_resume_goes_on(tmp_path)
     path = tmp_path / "p.yaml"
     path.write_text(yaml.safe_dump(dict(TINY, train={**TINY["train"], "steps": 200000})))  # no periodic checkpoint
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "tornadodrone.cli", "train"]
-    proc = subprocess.Popen([*cmd, "--profile", str(path), "--out", str(run)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)  # fmt: skip
-    try:
-        for line in proc.stdout:  # the first progress line of the learning phase: the signal lands inside learn()
-            if line.startswith("training:") and "learning" in line:
-                break
-        proc.send_signal(signal.SIGTERM)
-        rest = proc.stdout.read()
-        proc.wait(timeout=120)
-    finally:
-        proc.kill()
-    errors = [ln for ln in rest.splitlines() if ln.startswith("error:")]
-    assert proc.returncode == 130 and "Traceback" not in rest, (proc.returncode, rest[-2000:])
+    code, rest, errors = signal_on_line(["train", "--profile", str(path), "--out", str(run)], tmp_path,
+                                        lambda line: line.startswith("training:") and "learning" in line,  # in learn()
+                                        signal.SIGTERM)  # fmt: skip
+    assert code == 130 and "Traceback" not in rest, (code, rest[-2000:])
     assert len(errors) == 1 and f"tornado train --resume {run}" in errors[0], errors
     stopped_at = json.loads((run / "checkpoint" / "state.json").read_text())["num_timesteps"]
     assert stopped_at > TINY["train"]["learning_starts"] and not (run / "final.safetensors").exists()
+    cmd = [sys.executable, "-m", "tornadodrone.cli", "train"]
     done = subprocess.run([*cmd, "--resume", str(run), "--steps", str(stopped_at + 500)], capture_output=True,
                           text=True, timeout=300)  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
