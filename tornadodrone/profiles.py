@@ -683,6 +683,13 @@ class SafetyConfig(_Strict):
     battery_critical_v: Volts = Field(3.7, description="below this before take-off: refuse to fly (0-5 V)")
     max_flight_s: float = Field(40.0, gt=0, le=MAX_DURATION_S, description="agent phase longer than this: land")
 
+    @model_validator(mode="after")
+    def _warn_before_critical(self) -> SafetyConfig:
+        if self.battery_critical_v > self.battery_warn_v:  # a warning that could never come first
+            raise ValueError(f"battery_critical_v ({self.battery_critical_v}) must be at most battery_warn_v "
+                             f"({self.battery_warn_v})")  # fmt: skip
+        return self
+
 
 class FlightConfig(_Strict):
     """A real (or dry-run) flight: link, mocap, arena, rates, limits, policy."""
