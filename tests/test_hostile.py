@@ -658,6 +658,7 @@ def test_fly_to_an_unknown_host_is_exit_3(tmp_path):
     ({"max_flight_s": "-1"}, "max_flight_s"),
     ({"battery_critical_v": "9"}, "battery"),
     ({"battery_critical_v": "3.9"}, "must be at most battery_warn_v"),  # a warning that could never come first
+    ({"touchdown_height_m": "0.5"}, "touchdown_height_m"),  # "touchdown" would stop the motors 0.5 m up
     ({"mocap": "{type: sim, noise_m: 0.001, rate_hz: 0}"}, "rate_hz"),
     ({"mocap": "{type: laser}"}, "mocap.type"),
     ({"scenario": "no-such-scenario"}, "no-such-scenario"),

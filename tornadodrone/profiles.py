@@ -709,7 +709,8 @@ class FlightConfig(_Strict):
     takeoff_s: float = Field(2.0, gt=0, le=60, description="duration of the take-off (0-60 s)")
     setpoint_hz: float = Field(100.0, ge=100, le=1000, description="position setpoints are re-sent at this rate")
     touchdown_height_m: float = Field(
-        0.02, gt=0, le=1, description="drone centre this close above the pad top: touchdown (a resting cf2x: 0.0125)"
+        0.02, gt=0, le=0.1, description="drone centre this close above the pad top: touchdown, the motors stop (a "
+        "resting cf2x: 0.0125; at most 0.1 m, for above it the motors would stop in the air)"
     )
     land_s: float = Field(2.0, gt=0, le=60, description="duration of the high-level landing (0-60 s)")
     safety: SafetyConfig = SafetyConfig()
