@@ -659,6 +659,7 @@ def test_fly_to_an_unknown_host_is_exit_3(tmp_path):
     ({"battery_critical_v": "9"}, "battery"),
     ({"battery_critical_v": "3.9"}, "must be at most battery_warn_v"),  # a warning that could never come first
     ({"touchdown_height_m": "0.5"}, "touchdown_height_m"),  # "touchdown" would stop the motors 0.5 m up
+    ({"mocap_stale_s": "0.005"}, "frame period"),  # 100 Hz mocap: stale between any two frames
     ({"mocap": "{type: sim, noise_m: 0.001, rate_hz: 0}"}, "rate_hz"),
     ({"mocap": "{type: laser}"}, "mocap.type"),
     ({"scenario": "no-such-scenario"}, "no-such-scenario"),

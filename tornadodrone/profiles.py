@@ -733,6 +733,10 @@ class FlightConfig(_Strict):
             raise ValueError("mocap.type sim reads the emulator's world: add an emulator block (dry run)")
         if self.emulator is not None and self.mocap.type not in DRY_RUN_MOCAP:
             raise ValueError(f"a dry run can publish its poses over vrpn only, not {self.mocap.type}")
+        period_s = 1.0 / self.mocap.rate_hz
+        if self.emulator is not None and self.safety.mocap_stale_s <= period_s:  # each gap between frames: a hold
+            raise ValueError(f"safety.mocap_stale_s ({self.safety.mocap_stale_s} s) must be longer than the mocap's "
+                             f"frame period ({period_s:.3g} s at mocap.rate_hz {self.mocap.rate_hz:g})")  # fmt: skip
         return self
 
     @model_validator(mode="after")
