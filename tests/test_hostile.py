@@ -246,6 +246,15 @@ def test_a_named_pipe_as_an_output_or_state_file_is_refused_not_waited_on(tmp_pa
     refused(tmp_path, args, ("pipe.gif", "not a regular file"))
 
 
+@pytest.mark.parametrize("command", ["report", "check", "resume"])
+def test_a_loop_of_symbolic_links_is_one_line(tmp_path, command):
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    args = {"report": ["report", "a", "--out", "o"], "check": ["check", "scenarios/spl", "--resolved", "a"],
+            "resume": ["train", "--resume", "a", "--out", "a"]}[command]  # fmt: skip
+    refused(tmp_path, args, ("symbolic links",))
+
+
 @pytest.mark.parametrize("command", ["report", "replay"])
 def test_a_named_pipe_as_a_run_folders_profile(tmp_path, run_copy, command):
     (run_copy / "spl" / "profile.yaml").unlink()

@@ -123,6 +123,12 @@ class _Commands(TyperGroup):
             _stdout_failed()
             _error("stdout: the reader closed the pipe (Broken pipe)")
             raise typer.Exit(ExitCode.OUTPUT) from None
+        except RuntimeError as exc:  # Python 3.11's Path.resolve() on a loop of symbolic links; anything else is a bug
+            loop = str(exc).removeprefix("Symlink loop from ")
+            if loop == str(exc):
+                raise
+            _error(f"{loop.strip(chr(39))}: a loop of symbolic links")
+            raise typer.Exit(ExitCode.BAD_INPUT) from None
         except MemoryError:  # one line, not a traceback; nothing was half-written before the allocation failed
             _error(f"tornado {ctx.invoked_subcommand or ''}: not enough memory for what was asked; use fewer "
                    "episodes or envs, or a smaller network")  # fmt: skip
