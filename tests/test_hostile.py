@@ -246,6 +246,15 @@ def test_a_named_pipe_as_an_output_or_state_file_is_refused_not_waited_on(tmp_pa
     refused(tmp_path, args, ("pipe.gif", "not a regular file"))
 
 
+def test_a_run_folder_whose_name_is_not_utf8_is_reported_under_a_readable_name(tmp_path, run_copy):
+    name = os.fsdecode(b"run\xff")  # what Python makes of a folder name that is not UTF-8: a surrogate
+    run_copy.rename(tmp_path / name)
+    rc, out, err = run_cli(["report", name, "--out", os.fsdecode(b"rep\xfe")], tmp_path, timeout_s=300)
+    assert rc == 0, err
+    text = (tmp_path / os.fsdecode(b"rep\xfe") / "report.md").read_text()
+    assert "`run\ufffd`" in text and "run\ufffd: ekf-pid" in text
+
+
 @pytest.mark.parametrize("command", ["report", "check", "resume"])
 def test_a_loop_of_symbolic_links_is_one_line(tmp_path, command):
     (tmp_path / "a").symlink_to(tmp_path / "b")

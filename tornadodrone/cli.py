@@ -98,6 +98,7 @@ class _Commands(TyperGroup):
         return super().parse_args(ctx, args)
 
     def invoke(self, ctx):  # noqa: ANN001, ANN201 - click's signature
+        _tolerant_output()
         previous = _sigterm_as_ctrl_c()
         try:
             return self._invoke(ctx)
@@ -139,6 +140,20 @@ class _Commands(TyperGroup):
             _error(f"{where}{exc.strerror or exc}")
             output = stdout or exc.errno in _OUTPUT_ERRNOS
             raise typer.Exit(ExitCode.OUTPUT if output else ExitCode.BAD_INPUT) from None
+
+
+def _tolerant_output() -> None:
+    """A path whose bytes are not UTF-8 (surrogates, in Python) prints as those bytes, or replaced where the
+    stream is not UTF-8, rather than failing the command at its last line (a strict stdout, as under many
+    desktop locales)."""
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) != "strict" or not hasattr(stream, "reconfigure"):
+            continue
+        utf8 = (getattr(stream, "encoding", None) or "").lower().replace("-", "") == "utf8"
+        try:
+            stream.reconfigure(errors="surrogateescape" if utf8 else "replace")
+        except (ValueError, OSError):  # a stream that cannot change now keeps its rule
+            pass
 
 
 def _sigterm_as_ctrl_c():  # noqa: ANN202 - a signal handler, or None

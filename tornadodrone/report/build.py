@@ -20,7 +20,7 @@ import pandas as pd
 from tornadodrone.errors import writing
 from tornadodrone.profiles import load_profile
 from tornadodrone.report import figures, paper, replay, tables
-from tornadodrone.report.runs import EvalRun, ReportError, ScenarioRun, TrainRun, load_run, unique_names
+from tornadodrone.report.runs import EvalRun, ReportError, ScenarioRun, TrainRun, as_text, load_run, unique_names
 
 REPORT_GIF_FRAMES = 12  # per scenario: small and quick (about 0.2 s per frame and panel to draw)
 REPORT_GIF_PX = (360, 360)  # per run's panel
@@ -165,7 +165,7 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
     out_dir.mkdir(parents=True, exist_ok=True)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    md = ["# TornadoDrone report", "", f"Runs: {', '.join(f'`{r.folder}`' for r in loaded)}", ""]
+    md = ["# TornadoDrone report", "", f"Runs: {', '.join(f'`{as_text(str(r.folder))}`' for r in loaded)}", ""]
     md += [run_line(r) for r in evals]
     md += [f"- `{train_names[id(r)]}`: training run" for r in trains]
     md += ["", f"Reference columns: {paper.NOTE}.", ""]

@@ -35,7 +35,7 @@ class EvalRun:
     meta: dict = field(default_factory=dict)  # run.json as written: seed, episodes, ...
 
     def __post_init__(self) -> None:
-        self.name = self.name or self.folder.name
+        self.name = as_text(self.name or self.folder.name)
 
     @property
     def is_law(self) -> bool:
@@ -85,12 +85,18 @@ def unique_names(folders: list[Path]) -> list[str]:
     ``runs/a/agent`` and ``runs/b/agent`` become ``a/agent`` and ``b/agent``; a folder given twice is
     refused by the caller, never merged.
     """
-    parts = [Path(f).resolve().parts for f in folders]
+    parts = [[as_text(part) for part in Path(f).resolve().parts] for f in folders]
     for depth in range(1, max(len(p) for p in parts) + 1):
         names = ["/".join(p[-depth:]) for p in parts]
         if len(set(names)) == len(names):
             return names
     return ["/".join(p) for p in parts]
+
+
+def as_text(name: str) -> str:
+    """A path part as text a table can hold: bytes that are not UTF-8 (undecodable, kept by Python as
+    surrogates) become U+FFFD."""
+    return name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
 
 
 @dataclass
