@@ -225,6 +225,19 @@ def test_huge_finite_setpoints_keep_the_state_finite_and_the_threads_alive(emu):
     c.close()
 
 
+def test_a_target_below_the_floor_is_clipped_there_without_a_console_line(emu):
+    c = Client(emu)
+    c.arm()
+    n = emu.counters.packets
+    c.send(crtp.COMMANDER_GENERIC, 0, struct.pack("<B4f", crtp.SETPOINT_POSITION, 0.0, 0.0, -0.5, 0.0))  # landing
+    assert emu.wait_for(lambda e: e.counters.packets > n and e.motors, 1)
+    assert emu.wait_for(lambda e: e.target[2] == 0.0, 1)
+    c.send(crtp.COMMANDER_GENERIC, 0, struct.pack("<B4f", crtp.SETPOINT_POSITION, 0.0, 0.0, 99.0, 0.0))  # the ceiling
+    assert emu.wait_for(lambda e: any("clipped to the arena" in line for line in e.console), 1)
+    assert not any("clipped" in line and "-0.50" in line for line in emu.console)
+    c.close()
+
+
 @pytest.mark.slow
 def test_watchdog_holds_after_half_a_second_and_cuts_after_two(emu):
     c = Client(emu)

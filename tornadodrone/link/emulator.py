@@ -913,10 +913,12 @@ class CrazyflieEmulator:
 
     # ------------------------------------------------------------------ commander
     def _clip_target(self, pos: np.ndarray) -> np.ndarray:
-        """``pos`` inside the arena; a clipped target is said on the console (at most once a second)."""
+        """``pos`` inside the arena; a target clipped at a wall or the ceiling is said on the console (at most
+        once a second). One below the floor is not: landing programs command that, and a drone just sits there."""
         lim = self.arena_m
         clipped = np.clip(pos, [-lim[0], -lim[1], 0.0], lim)
-        if not np.array_equal(clipped, pos) and self.now() - self._clip_said_s > 1.0 and np.isfinite(pos).all():
+        at_wall = not np.array_equal(clipped[:2], pos[:2]) or pos[2] > lim[2]
+        if at_wall and self.now() - self._clip_said_s > 1.0 and np.isfinite(pos).all():
             self._clip_said_s = self.now()
             self._print(f"CMDR: target ({pos[0]:.2f}, {pos[1]:.2f}, {pos[2]:.2f}) m clipped to the arena "
                         f"(+-{lim[0]:g}, +-{lim[1]:g}, 0..{lim[2]:g} m)")  # fmt: skip
