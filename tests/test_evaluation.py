@@ -179,7 +179,8 @@ def test_baseline_seeds_option_records_every_seed(tmp_path):
 
 
 def test_an_interrupted_suite_keeps_what_finished_as_a_run_a_report_reads(tmp_path):
-    from tornadodrone.evaluation.suite import RunInterrupted, run_suite
+    from tornadodrone.errors import Interrupted
+    from tornadodrone.evaluation.suite import run_suite
     from tornadodrone.report.build import run_line
     from tornadodrone.report.runs import load_run
 
@@ -192,7 +193,7 @@ def test_an_interrupted_suite_keeps_what_finished_as_a_run_a_report_reads(tmp_pa
             raise KeyboardInterrupt
         return lambda n, dt: EkfPidBaseline(n, dt, prof.baseline)
 
-    with pytest.raises(RunInterrupted, match=r"holds the 1 of 3 scenarios that finished \(not run: LMPL, CMPL\)") as e:
+    with pytest.raises(Interrupted, match=r"holds the 1 of 3 scenarios that finished \(not run: LMPL, CMPL\)") as e:
         run_suite(profiles, controller_for, "baseline", tmp_path / "bl", 2, 1)
     assert e.value.exit_code == 130
     meta = json.loads((tmp_path / "bl" / "run.json").read_text())
@@ -201,6 +202,6 @@ def test_an_interrupted_suite_keeps_what_finished_as_a_run_a_report_reads(tmp_pa
     assert list(run.scenarios) == ["SPL"] and run_line(run).endswith("; interrupted, not run: LMPL, CMPL")
     calls.clear()
     calls.append("first")  # the next call is the second: interrupted before any scenario finished
-    with pytest.raises(RunInterrupted, match="before the first scenario finished"):
+    with pytest.raises(Interrupted, match="before the first scenario finished"):
         run_suite(profiles, controller_for, "baseline", tmp_path / "none", 2, 1)
     assert not (tmp_path / "none" / "run.json").exists()

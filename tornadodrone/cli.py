@@ -125,10 +125,11 @@ class _Commands(TyperGroup):
             _error("stdout: the reader closed the pipe (Broken pipe)")
             raise typer.Exit(ExitCode.OUTPUT) from None
         except RuntimeError as exc:  # Python 3.11's Path.resolve() on a loop of symbolic links; anything else is a bug
-            loop = str(exc).removeprefix("Symlink loop from ")
-            if loop == str(exc):
+            message = str(exc)
+            if not message.startswith("Symlink loop from "):
                 raise
-            _error(f"{loop.strip(chr(39))}: a loop of symbolic links")
+            loop = message.removeprefix("Symlink loop from ").strip("'")
+            _error(f"{loop}: a loop of symbolic links")
             raise typer.Exit(ExitCode.BAD_INPUT) from None
         except MemoryError:  # one line, not a traceback; nothing was half-written before the allocation failed
             _error(f"tornado {ctx.invoked_subcommand or ''}: not enough memory for what was asked; use fewer "

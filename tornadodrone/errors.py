@@ -48,6 +48,12 @@ class MissingExtraError(BadInputError):
     """An optional dependency (a pip extra) is not installed (exit 2); the message names the install command."""
 
 
+class Interrupted(TornadoError):
+    """Ctrl-C or SIGTERM (exit 130), raised once what the command holds is kept; the message says where."""
+
+    exit_code = ExitCode.INTERRUPTED
+
+
 def raise_interrupt(signum: int, frame: object) -> None:
     """A signal handler that ends the command as Ctrl-C does (a ``KeyboardInterrupt``: ``finally`` blocks run)."""
     raise KeyboardInterrupt

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from tornadodrone import runfolder
-from tornadodrone.errors import ExitCode, TornadoError
+from tornadodrone.errors import Interrupted
 from tornadodrone.evaluation.runner import Controller, ScenarioResult, run_scenario
 from tornadodrone.profiles import Profile
 
@@ -40,7 +40,7 @@ def run_suite(
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    results = []
+    results, cut = [], False
     try:
         for prof in profiles:
             step = (lambda t, T, name=prof.name: on_step(name, t, T)) if on_step else None
@@ -49,21 +49,14 @@ def run_suite(
             results.append(run_scenario(prof, controller_for(prof), episodes, seed, folder, step, **kwargs))
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: what finished stays a run a report reads, and says it was cut
         if not results:
-            raise RunInterrupted(f"interrupted before the first scenario finished; {out_dir} holds no run") from None
-        not_run = [p.name for p in profiles[len(results):]]
-        interrupted = {"scenarios_not_run": not_run}
-        runfolder.write_run(out_dir, run_meta(kind, results, time.perf_counter() - t0, {**(extra or {}),
-                                                                                     "interrupted": interrupted}))
-        raise RunInterrupted(f"interrupted: {out_dir} holds the {len(results)} of {len(profiles)} scenarios that "
-                             f"finished (not run: {', '.join(not_run)})") from None
+            raise Interrupted(f"interrupted before the first scenario finished; {out_dir} holds no run") from None
+        cut, not_run = True, [p.name for p in profiles[len(results):]]
+        extra = {**(extra or {}), "interrupted": {"scenarios_not_run": not_run}}
     runfolder.write_run(out_dir, run_meta(kind, results, time.perf_counter() - t0, extra))
+    if cut:
+        raise Interrupted(f"interrupted: {out_dir} holds the {len(results)} of {len(profiles)} scenarios that "
+                             f"finished (not run: {', '.join(not_run)})")
     return results
-
-
-class RunInterrupted(TornadoError):
-    """Ctrl-C or SIGTERM during a suite (exit 130); the message says what the run folder holds."""
-
-    exit_code = ExitCode.INTERRUPTED
 
 
 def run_meta(kind: str, results: list[ScenarioResult], wall_s: float, extra: dict | None = None) -> dict:

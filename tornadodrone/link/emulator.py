@@ -1027,10 +1027,7 @@ class CrazyflieEmulator:
                 return
             traj = fc.spiral_trajectory(self._hl_start_point(), self.target_yaw_rad, bool(sideways), bool(clockwise),
                                         angle, r0, rf, ascent, duration)  # fmt: skip
-            self.hl_plan = None
-            self.hl_traj = (traj, self.now(), 1.0, np.zeros(3), 0.0, False)
-            self.mode = "hl"
-            self.last_setpoint_s = self.now()
+            self._fly_trajectory(traj, 1.0, np.zeros(3), 0.0, False)
 
     def _start_trajectory(self, cmd: int, data: bytes) -> None:
         if cmd == crtp.HL_START_TRAJECTORY_2:
@@ -1050,8 +1047,13 @@ class CrazyflieEmulator:
         first, yaw0, _ = fc.trajectory_point(traj, total if reverse else 0.0)
         origin = self._hl_start_point() - first if relative else np.zeros(3)
         yaw_offset = self.target_yaw_rad - yaw0 if relative_yaw else 0.0
+        self._fly_trajectory(traj, time_scale, origin, yaw_offset, bool(reverse))
+
+    def _fly_trajectory(self, traj: fc.Trajectory | fc.CompressedTrajectory, time_scale: float, origin: np.ndarray,
+                        yaw_offset: float, reverse: bool) -> None:  # fmt: skip
+        """Fly ``traj`` from now, shifted by ``origin`` [m] and ``yaw_offset`` [rad] (a trajectory or a spiral)."""
         self.hl_plan = None
-        self.hl_traj = (traj, self.now(), time_scale, origin, yaw_offset, bool(reverse))
+        self.hl_traj = (traj, self.now(), time_scale, origin, yaw_offset, reverse)
         self.mode = "hl"
         self.last_setpoint_s = self.now()
 

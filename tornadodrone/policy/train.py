@@ -44,7 +44,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from tornadodrone.env import physics
 from tornadodrone.env.vec_env import TornadoVecEnv
-from tornadodrone.errors import BadInputError, ExitCode, TornadoError
+from tornadodrone.errors import BadInputError, Interrupted
 from tornadodrone.evaluation.runner import machine_memory_bytes, run_scenario
 from tornadodrone.outdir import lock_folder, prepare_output_folder
 from tornadodrone.policy.actor import MlpActor
@@ -374,12 +374,6 @@ def _check_counts(steps: int | None, seed: int | None) -> None:
         raise BadInputError(f"seed must be in [0, {SEED_MAX}], got {seed}")
 
 
-class TrainInterrupted(TornadoError):
-    """Ctrl-C or SIGTERM during training (exit 130), after a checkpoint of where it stopped."""
-
-    exit_code = ExitCode.INTERRUPTED
-
-
 def train(
     profile: Profile | None,
     out_dir: Path,
@@ -441,7 +435,7 @@ def train(
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep what was learned since the last checkpoint
             run.checkpoint(model)
             model.logger.close()
-            raise TrainInterrupted(f"interrupted at {model.num_timesteps:,} steps; {out_dir}/checkpoint holds them: "
+            raise Interrupted(f"interrupted at {model.num_timesteps:,} steps; {out_dir}/checkpoint holds them: "
                                    f"continue with tornado train --resume {out_dir}") from None
     if run.last_eval != model.num_timesteps:
         run.evaluate(model)  # before the last report, so its eval/* and the rollout/* share the final dump
