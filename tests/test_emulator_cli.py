@@ -80,11 +80,33 @@ def test_emulate_with_vrpn_publishes_drone_and_pad(tmp_path):
 
 
 @pytest.mark.parametrize("args, what", [(["--controller", "pid9"], "emulate.controller"),
-                                        (["--scenario", "nope"], "nope: no such scenario")])  # fmt: skip
+                                        (["--scenario", "nope"], "nope: no such scenario"),
+                                        (["--deck", "bcColorLED"], "deck 'bcColorLED': known decks are")])  # fmt: skip
 def test_emulate_bad_input_is_one_line_and_exit_2(args, what):
     cmd = [sys.executable, "-m", "tornadodrone.cli", "emulate", *args]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and what in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_emulate_deck_adds_a_deck_to_the_profiles():
+    import cflib.crtp
+    from cflib.crazyflie import Crazyflie
+    from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
+
+    proc = _start("--deck", "bcColorLedTop", "--deck", "bcLedRing")
+    try:
+        ready: list[str] = []
+        uri = _ready(proc, ready)
+        assert "decks bcFlow2, bcColorLedTop, bcLedRing;" in ready[0]
+        cflib.crtp.init_drivers()
+        with SyncCrazyflie(uri, cf=Crazyflie()) as scf:
+            present = [scf.cf.param.get_value(f"deck.{d}") for d in ("bcFlow2", "bcColorLedTop", "bcLedRing", "bcAI")]
+        assert present == ["1", "1", "1", "0"]
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=10)
+        assert proc.returncode == 0
+    finally:
+        proc.kill()
 
 
 @pytest.mark.parametrize("args, world", [((), "scenario lmpl without its pad"),  # the default: a clear floor

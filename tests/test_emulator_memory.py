@@ -126,3 +126,41 @@ def test_deck_memory_lists_the_decks_with_a_memory_and_reads_them():
         assert mem.is_started and mem.supports_read and not mem.supports_write
         addr, data = _wait(lambda cb: mem.read(0, 10, cb))
         assert addr == 0 and bytes(data) == bytes(10)
+
+
+def test_a_colour_led_deck_takes_its_colour_and_logs_its_temperature():
+    """What bitcraze's color_led_set / color_led_cycle do: find the deck, log its thermal state, set a colour."""
+    from cflib.crazyflie.log import LogConfig
+    from cflib.crazyflie.mem import MemoryElement
+
+    decks = ("bcFlow2", "bcColorLedBot")
+    with CrazyflieEmulator(emulator_env(CFG), port=0, decks=decks) as emu, _session(emu) as scf:
+        param = scf.cf.param
+        assert (param.get_value("deck.bcColorLedBot"), param.get_value("deck.bcColorLedTop")) == ("1", "0")
+        assert param.get_value("deckTest.bcColorLedBot") == str(toc.COLOR_LED_TESTS_PASSED)
+        assert param.get_value("colorLedBot.brightCorr") == "1"  # the firmware's default: corrected
+        thermal = LogConfig(name="ThermalStatus", period_in_ms=100)
+        for name in ("colorLedBot.deckTemp", "colorLedBot.throttlePct"):
+            thermal.add_variable(name, "uint8_t")
+        got = threading.Event()
+        samples: list[dict] = []
+        thermal.data_received_cb.add_callback(lambda _t, data, _c: (samples.append(data), got.set()))
+        scf.cf.log.add_config(thermal)
+        thermal.start()
+        assert got.wait(10)
+        assert samples[0] == {"colorLedBot.deckTemp": 25, "colorLedBot.throttlePct": 0}
+        wrgb = (0 << 24) | (255 << 16) | (0 << 8) | 100  # 0xWWRRGGBB
+        param.set_value("colorLedBot.wrgb8888", wrgb)
+        assert emu.wait_for(lambda e: e.params[toc.param_index("colorLedBot", "wrgb8888")] == wrgb, 5)
+        (deck_mems,) = _mems(scf, MemoryElement.TYPE_DECK_MEMORY)
+        (found,) = _wait(deck_mems.query_decks)
+        assert [m.name for m in found.values()] == ["bcColorLedBot:col"]  # driver name ":" memory id
+        (ow_flow, ow_led) = _mems(scf, MemoryElement.TYPE_1W)
+        assert (ow_led.vid, ow_led.pid) == (0xBC, 0x13)
+
+
+def test_the_active_marker_deck_has_the_firmwares_ids_and_deck_id():
+    with CrazyflieEmulator(emulator_env(CFG), port=0, decks=("bcActiveMarker",)) as emu, _session(emu) as scf:
+        ids = [int(scf.cf.param.get_value(f"activeMarker.{side}")) for side in ("front", "back", "left", "right")]
+        assert ids == [1, 3, 4, 2] and scf.cf.param.get_value("activeMarker.mode") == "3"  # qualisys
+        assert fm.DECK_IDS["bcActiveMarker"] == (0xBC, 0x11) and emu.memories[1].data[5:7] == bytes([0xBC, 0x11])

@@ -864,6 +864,11 @@ def emulate(
         typer.Option(help="JSON file keeping the EEPROM (radio configuration) and stored params across restarts, "
                      "as a power-cycled Crazyflie keeps them; created on the first change."),
     ] = None,
+    deck: Annotated[
+        list[str] | None,
+        typer.Option(help="A deck present besides the profile's (bcFlow2), by its firmware name: deck.NAME reads 1, "
+                     "with its params, logs and memories; repeatable, e.g. --deck bcLedRing --deck bcColorLedBot."),
+    ] = None,
 ) -> None:
     """Serve an emulated Crazyflie that unmodified cflib programs fly (URI udp://HOST:PORT) until Ctrl-C.
 
@@ -879,6 +884,8 @@ def emulate(
     overrides = {"port": port, "scenario": scenario, "controller": controller, "pad": pad}
     try:
         cfg = load_emulate_config(resolve_profile(profile, "flight"), overrides)
+        if deck:
+            cfg = cfg.model_copy(update={"decks": tuple(dict.fromkeys([*cfg.decks, *deck]))})
         if vrpn:
             cfg = cfg.model_copy(update={"vrpn": cfg.vrpn.model_copy(update={"enabled": True})})
         code = serve(cfg, state_path=state)

@@ -104,7 +104,8 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
             feeder = VrpnPoseFeeder(emu, v.port, v.drone_body, v.pad_body, v.rate_hz, v.noise_m, None, False, cfg.seed)
             say(f"vrpn: {v.drone_body}@localhost:{v.port}, {v.pad_body}@localhost:{v.port}")
         world = f"scenario {cfg.scenario}" if cfg.pad else f"scenario {cfg.scenario} without its pad"
-        say(f"{READY_PREFIX}{emu.uri}  ({world}, controller {cfg.controller}; Ctrl-C stops)")
+        decks = ", ".join(cfg.decks) or "none"
+        say(f"{READY_PREFIX}{emu.uri}  ({world}, controller {cfg.controller}, decks {decks}; Ctrl-C stops)")
         try:
             while not stop.wait(cfg.status_period_s):
                 line = emu.status_line()

@@ -104,6 +104,7 @@ NEWCOMER_QUEUE = 4096  # at most this many waiting datagrams; beyond it they cou
 ACC_NOISE_G = {False: 0.0007, True: 0.012}  # accelerometer [g]
 GYRO_NOISE_RAD_S = {False: 0.0015, True: 0.041}  # gyro [rad/s]
 ATTITUDE_NOISE_DEG = 0.0005  # attitude estimate at rest [deg]
+COLOR_LED_DECK_TEMP_C = 25  # colorLed*.deckTemp of a present deck [deg C]: room temperature, ours
 VBAT_NOISE_V = 0.006  # pm.vbat [V]
 # Kept for callers of the first emulator.
 LOG_VARS = [(v.group, v.name) for v in toc.LOG_TOC]
@@ -288,6 +289,9 @@ class CrazyflieEmulator:
         self.params = {i: p.default for i, p in enumerate(toc.PARAM_TOC)}
         for d in decks:
             self.params[toc.param_index("deck", d)] = 1
+            if d in toc.COLOR_LED_DECKS:
+                self.params[toc.param_index("deckTest", d)] = toc.COLOR_LED_TESTS_PASSED
+        self.decks = tuple(decks)
         self.stored: dict[int, float] = stored  # persistent param values stored
         self.blocks: dict[int, _LogBlock] = {}
         self.peer: tuple[str, int] | None = None
@@ -677,6 +681,10 @@ class CrazyflieEmulator:
             "locSrv": list(self.extpose) if self.extpose else [0.0] * 7,
             "range": [max(0.0, pos[2]) * 1000, *[8000.0] * 5],  # nothing in reach: cflib's Multiranger reads None
             "controller": [thrust, rpy[0], -rpy[1], rpy[2], rpy[0], -rpy[1], rpy[2], *gyro],
+            "activeMarker": [0, int("bcActiveMarker" in self.decks)],
+            # a colour LED deck at room temperature, never throttled; its LED currents are not modelled
+            **{f"colorLed{d[-3:]}": [COLOR_LED_DECK_TEMP_C * (d in self.decks), 0, 0, 0, 0, 0]
+               for d in toc.COLOR_LED_DECKS},
         }
         return [v for group in values.values() for v in group]
 

@@ -15,8 +15,10 @@ bytes and answers reads and writes. Layouts (as cflib's ``cflib/crazyflie/mem`` 
 
 The EEPROM's radio configuration is the factory one (channel 80, 2 Mbit/s, address
 0xE7E7E7E7E7). Deck vids/pids are the ``.vid``/``.pid`` of the firmware's deck drivers (checked
-for bcFlow2, bcLighthouse4, bcMultiranger, bcLedRing and bcAI; bcZRanger2, bcLoco and
-bcActiveMarker are our own table).
+for bcFlow2, bcZRanger2, bcLighthouse4, bcLoco (bcDWM1000), bcMultiranger, bcLedRing, bcAI,
+bcActiveMarker (activeMarkerDeck.c), bcColorLedBot and bcColorLedTop (color_led_deck.c)).
+A deck memory's name is its driver's name, with ``:`` and the memory's id where the driver
+gives one (src/deck/core/deck_memory.c: ``"bcColorLedBot:col"``).
 """
 
 from __future__ import annotations
@@ -40,9 +42,11 @@ DECK_REGION_BYTES = 0x10000000  # each deck's memory window (cflib DeckMemory.ME
 # deck driver: (vid, pid); src/deck/drivers/src/*.c
 DECK_IDS = {"bcFlow2": (0xBC, 0x0F), "bcZRanger2": (0xBC, 0x0E), "bcLighthouse4": (0xBC, 0x10),
             "bcLoco": (0xBC, 0x06), "bcMultiranger": (0xBC, 0x0C), "bcLedRing": (0xBC, 0x01),
-            "bcAI": (0xBC, 0x12), "bcActiveMarker": (0xBC, 0x13)}  # fmt: skip
+            "bcAI": (0xBC, 0x12), "bcActiveMarker": (0xBC, 0x11), "bcColorLedBot": (0xBC, 0x13),
+            "bcColorLedTop": (0xBC, 0x14)}  # fmt: skip
 # decks whose drivers declare a deck memory (a firmware to read or upgrade): name shown to cflib
-DECK_MEMORY_NAMES = {"bcLighthouse4": "Lighthouse FPGA", "bcAI": "ESP32"}
+DECK_MEMORY_NAMES = {"bcLighthouse4": "bcLighthouse4", "bcAI": "bcAI", "bcColorLedBot": "bcColorLedBot:col",
+                     "bcColorLedTop": "bcColorLedTop:col"}  # fmt: skip
 
 
 @dataclass

@@ -19,6 +19,7 @@ bitcraze/crazyflie-firmware (read through the search tool):
 | ``led.bitmask`` | src/modules/src/platformservice (led param) |
 | ``ring.*`` | src/deck/drivers/src/ledring12.c (the glowstep and fadeTime defaults are ours) |
 | ``activeMarker.*`` | src/deck/drivers/src/activeMarkerDeck.c |
+| ``colorLedBot.*``, ``colorLedTop.*``, ``deckTest.bcColorLed*`` | src/deck/drivers/src/color_led_deck.c |
 | ``controller.*`` | src/modules/src/controller/controller_pid.c |
 | ``range.*`` | src/deck/drivers/src/zranger2.c, multiranger.c |
 | ``cpu.*``, ``firmware.*`` | src/hal/src/... (read-only build facts) |
@@ -91,6 +92,9 @@ LOG_TOC: list[LogVar] = [
     LogVar("range", "zrange", LOG_UINT16),  # mm, from the flow deck's ToF sensor
     *_logs("range", LOG_UINT16, "front back left right up"),  # mm, multiranger deck (multiranger.c)
     *_logs("controller", LOG_FLOAT, "cmd_thrust cmd_roll cmd_pitch cmd_yaw roll pitch yaw rollRate pitchRate yawRate"),
+    *_logs("activeMarker", LOG_UINT8, "btSns i2cOk"),
+    *[v for side in ("Bot", "Top") for v in (*_logs(f"colorLed{side}", LOG_UINT8, "deckTemp throttlePct"),
+                                             *_logs(f"colorLed{side}", LOG_UINT16, "ledCurR ledCurG ledCurB ledCurW"))],
 ]
 
 
@@ -110,7 +114,10 @@ _RATE = "roll_kp=250 roll_ki=500 roll_kd=2.5 roll_kff=0 pitch_kp=250 pitch_ki=50
 _POS = "xKp=2 xKi=0 xKd=0 xKff=0 yKp=2 yKi=0 yKd=0 yKff=0 zKp=2 zKi=0.5 zKd=0 zKff=0 " \
        "rLimit=20 pLimit=20 xVelMax=1 yVelMax=1 zVelMax=1"  # fmt: skip
 _VEL = "vxKp=25 vxKi=1 vxKd=0 vxKFF=0 vyKp=25 vyKi=1 vyKd=0 vyKFF=0 vzKp=25 vzKi=15 vzKd=0 vzKFF=0"
-DECKS = ("bcFlow2", "bcZRanger2", "bcLighthouse4", "bcLoco", "bcMultiranger", "bcLedRing", "bcAI", "bcActiveMarker")
+DECKS = ("bcFlow2", "bcZRanger2", "bcLighthouse4", "bcLoco", "bcMultiranger", "bcLedRing", "bcAI", "bcActiveMarker",
+         "bcColorLedBot", "bcColorLedTop")
+COLOR_LED_DECKS = ("bcColorLedBot", "bcColorLedTop")
+COLOR_LED_TESTS_PASSED = 0b111  # deckTest.bcColorLed*: protocol version, LED position, I2C address pin
 
 PARAM_TOC: list[ParamDef] = [
     ParamDef("commander", "enHighLevel", P_UINT8, 1),
@@ -136,8 +143,11 @@ PARAM_TOC: list[ParamDef] = [
     *_params("ring", P_FLOAT, "glowstep=0.05 emptyCharge=3.1 fullCharge=4.2"),
     ParamDef("ring", "fadeColor", P_UINT32, 0),
     ParamDef("ring", "fadeTime", P_FLOAT, 0.5),
-    *_params("activeMarker", P_UINT8, "front=10 back=3 left=8 right=1", persistent=True),
-    ParamDef("activeMarker", "mode", P_UINT8, 3),
+    *_params("activeMarker", P_UINT8, "front=1 back=3 left=4 right=2 mode=3", persistent=True),
+    ParamDef("activeMarker", "poll", P_UINT8, 0),
+    *[p for side in ("Bot", "Top") for p in (ParamDef(f"colorLed{side}", "wrgb8888", P_UINT32, 0),
+                                             ParamDef(f"colorLed{side}", "brightCorr", P_UINT8, 1))],
+    *[ParamDef("deckTest", d, P_UINT8, 0, readonly=True) for d in COLOR_LED_DECKS],
     ParamDef("cpu", "flash", P_UINT16, 1024, readonly=True),
     *_params("cpu", P_UINT32, "id0=84 id1=79 id2=82", readonly=True),
     *_params("firmware", P_UINT32, "revision0=0 revision1=0", readonly=True),
