@@ -155,8 +155,11 @@ def test_a_colour_led_deck_takes_its_colour_and_logs_its_temperature():
         (deck_mems,) = _mems(scf, MemoryElement.TYPE_DECK_MEMORY)
         (found,) = _wait(deck_mems.query_decks)
         assert [m.name for m in found.values()] == ["bcColorLedBot:col"]  # driver name ":" memory id
-        (ow_flow, ow_led) = _mems(scf, MemoryElement.TYPE_1W)
-        assert (ow_led.vid, ow_led.pid) == (0xBC, 0x13)
+        (ow_flow,) = _mems(scf, MemoryElement.TYPE_1W)  # the colour LED deck is a DeckCtrl deck, not 1-wire
+        (ctrl,) = _mems(scf, MemoryElement.TYPE_DECKCTRL)
+        _wait(ctrl.update)
+        assert ctrl.valid and (ctrl.vid, ctrl.pid, ctrl.name) == (0xBC, 0x13, "bcColorLedBot")
+        assert ctrl.elements["Manufacturing date"] == "2025-06-01"
 
 
 def test_the_active_marker_deck_has_the_firmwares_ids_and_deck_id():

@@ -8,6 +8,7 @@ bytes and answers reads and writes. Layouts (as cflib's ``cflib/crazyflie/mem`` 
 |---|---|---|
 | EEPROM (24AA64, 8 KiB) | 0x00 | ``"0xBC"``, version 1, channel, speed, trims, radio address, checksum |
 | one 1-wire memory per deck present | 0x01 | header ``0xEB``, pins, vid, pid, CRC; name, revision, CRC |
+| one DeckCtrl memory per DeckCtrl deck | 0x21 | 2048 B, read-only: ``0xBCDC``, version, vid, pid, rev, name, date, sum |
 | LED ring colours (12 LEDs, RGB565) | 0x10 | 24 bytes, while the LED-ring deck is present |
 | LED ring timings | 0x17 | ``(time, rgb565, flags)`` quads, while the LED-ring deck is present |
 | trajectories | 0x12 | 4096 bytes (crtp_commander_high_level.c) |
@@ -17,8 +18,11 @@ The EEPROM's radio configuration is the factory one (channel 80, 2 Mbit/s, addre
 0xE7E7E7E7E7). Deck vids/pids are the ``.vid``/``.pid`` of the firmware's deck drivers (checked
 for bcFlow2, bcZRanger2, bcLighthouse4, bcLoco (bcDWM1000), bcMultiranger, bcLedRing, bcAI,
 bcActiveMarker (activeMarkerDeck.c), bcColorLedBot and bcColorLedTop (color_led_deck.c)).
-A deck memory's name is its driver's name, with ``:`` and the memory's id where the driver
-gives one (src/deck/core/deck_memory.c: ``"bcColorLedBot:col"``).
+The colour LED decks carry a microcontroller and are found through the DeckCtrl backend
+(src/deck/backends/deck_backend_deckctrl.c), not 1-wire: each has a DeckCtrl memory instead of a
+1-wire one (its firmware version, production date and serial are ours). A deck memory's name
+is its driver's name, with ``:`` and the memory's id where the driver gives one
+(src/deck/core/deck_memory.c: ``"bcColorLedBot:col"``).
 """
 
 from __future__ import annotations
@@ -28,9 +32,11 @@ from binascii import crc32
 from dataclasses import dataclass, field
 
 MEM_TYPE_EEPROM, MEM_TYPE_1W, MEM_TYPE_LED, MEM_TYPE_TRAJ = 0x00, 0x01, 0x10, 0x12
-MEM_TYPE_LED_TIMING, MEM_TYPE_DECK = 0x17, 0x19
+MEM_TYPE_LED_TIMING, MEM_TYPE_DECK, MEM_TYPE_DECKCTRL = 0x17, 0x19, 0x21
 EEPROM_BYTES = 8192  # 24AA64 on the Crazyflie 2.x
 OW_BYTES = 112  # a deck's 1-wire EEPROM (cflib's OWElement.erase writes this many)
+DECKCTRL_BYTES = 2048  # a DeckCtrl deck's configuration page (deck_backend_deckctrl.c)
+DECKCTRL_DECKS = ("bcColorLedBot", "bcColorLedTop")  # decks found through DeckCtrl, not 1-wire
 LED_COUNT = 12
 LED_TIMING_BYTES = 4 * 64
 TRAJECTORY_BYTES = 4096
@@ -116,6 +122,16 @@ def ow_image(name: str, vid: int, pid: int, revision: str = "A") -> bytearray:
     return bytearray(image + b"\xff" * (OW_BYTES - len(image)))
 
 
+def deckctrl_image(name: str, vid: int, pid: int, revision: str = "A") -> bytearray:
+    """A DeckCtrl deck's configuration page: its 32-byte info block (bytes summing to 0 mod 256), then erased."""
+    info = bytearray(32)
+    info[0:7] = bytes([0xBC, 0xDC, 1, 0, vid, pid, ord(revision)])  # magic (big-endian), firmware 1.0 (ours)
+    info[7 : 7 + len(name)] = name.encode("latin-1")[:14]  # 15 bytes, NUL-terminated
+    info[0x16:0x19] = bytes([25, 6, 1])  # production date 2025-06-01 (ours; the firmware refuses a zero date)
+    info[31] = -sum(info[:31]) & 0xFF
+    return info + b"\xff" * (DECKCTRL_BYTES - len(info))
+
+
 def deck_memory(decks: tuple[str, ...]) -> DeckMemory:
     """Info section (version 3) with an entry per present deck that has a deck memory."""
     info = bytearray(1 + DECK_INFO_ENTRIES * DECK_INFO_ENTRY_BYTES)
@@ -139,12 +155,16 @@ def memory_of(memories: list[Memory], type_id: int) -> Memory:
 
 
 def build_memories(decks: tuple[str, ...], eeprom: bytearray | None = None) -> list[Memory]:
-    """The memory list in the firmware's order: EEPROM, the decks' 1-wire memories, LED ring, trajectories, decks."""
+    """The memory list in the firmware's order: EEPROM, the decks' 1-wire then DeckCtrl memories, LED ring,
+    trajectories, decks."""
     mems = [Memory(MEM_TYPE_EEPROM, eeprom if eeprom is not None else eeprom_image())]
-    for k, deck in enumerate(decks):
+    for k, deck in enumerate(d for d in decks if d not in DECKCTRL_DECKS):
         vid, pid = DECK_IDS[deck]
         serial = bytes([0x2D, *(k + 1).to_bytes(6, "little"), 0x00])  # family 0x2D: DS28E05 1-wire EEPROM
         mems.append(Memory(MEM_TYPE_1W, ow_image(deck, vid, pid), serial=serial))
+    for k, deck in enumerate(d for d in decks if d in DECKCTRL_DECKS):
+        serial = bytes([0xDC, *(k + 1).to_bytes(11, "little")])  # the deck MCU's 12-byte id (ours)
+        mems.append(Memory(MEM_TYPE_DECKCTRL, deckctrl_image(deck, *DECK_IDS[deck]), serial=serial, writable=False))
     if "bcLedRing" in decks:
         mems.append(Memory(MEM_TYPE_LED, bytearray(2 * LED_COUNT)))
         mems.append(Memory(MEM_TYPE_LED_TIMING, bytearray(LED_TIMING_BYTES)))
