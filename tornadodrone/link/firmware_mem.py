@@ -8,7 +8,7 @@ bytes and answers reads and writes. Layouts (as cflib's ``cflib/crazyflie/mem`` 
 |---|---|---|
 | EEPROM (24AA64, 8 KiB) | 0x00 | ``"0xBC"``, version 1, channel, speed, trims, radio address, checksum |
 | one 1-wire memory per deck present | 0x01 | header ``0xEB``, pins, vid, pid, CRC; name, revision, CRC |
-| one DeckCtrl memory per DeckCtrl deck | 0x21 | 2048 B, read-only: ``0xBCDC``, version, vid, pid, rev, name, date, sum |
+| a DeckCtrl memory per DeckCtrl deck | 0x21 | 2048 B, read-only: ``0xBCDC``, version, vid, pid, rev, name, date, sum |
 | LED ring colours (12 LEDs, RGB565) | 0x10 | 24 bytes, while the LED-ring deck is present |
 | LED ring timings | 0x17 | ``(time, rgb565, flags)`` quads, while the LED-ring deck is present |
 | trajectories | 0x12 | 4096 bytes (crtp_commander_high_level.c) |
