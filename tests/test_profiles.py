@@ -24,6 +24,8 @@ def test_default_profile_documents_the_defaults():
         ("env:\n  controller: crazyflie-pid\n  physics_hz: 240\n", "physics_hz a multiple of 500"),
         ("env:\n  pad:\n    segment_s: [4, 1]\n", "segment_s"),
         ("env: [1, 2\n", "not valid YAML at line"),
+        ("train:\n  curriculum: {full_at: 0}\n", "train.curriculum.full_at"),
+        ("train:\n  curriculum: {radius_m: [0.2, 0.1]}\n", "train.curriculum"),
     ],
 )
 def test_bad_profile_names_file_and_field(tmp_path, text, field):

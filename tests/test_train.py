@@ -154,3 +154,41 @@ def test_sigterm_checkpoints_where_training_stopped_and_resume_goes_on(tmp_path)
                           text=True, timeout=300)  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
     assert json.loads((run / "train.json").read_text())["steps"] >= stopped_at + 500
+
+
+def test_a_curriculum_moves_the_start_from_its_ranges_to_env_start():
+    from tornadodrone.policy.train import curriculum_start
+
+    prof = parse_profile({**TINY, "train": {**TINY["train"], "curriculum": {
+        "height_above_pad_m": [0.1, 0.2], "radius_m": [0.0, 0.05], "full_at": 0.5}}})  # fmt: skip
+    first, half, full = (curriculum_start(prof, s) for s in (0, 1500, 3000))
+    assert (first.height_above_pad_m, first.radius_m) == ((0.1, 0.2), (0.0, 0.05))
+    assert half.height_above_pad_m == pytest.approx((0.2, 0.3)) and half.radius_m == pytest.approx((0.0, 0.1))
+    assert full == prof.env.start == curriculum_start(prof, 6000)  # from full_at * steps on: env.start
+    assert curriculum_start(parse_profile(TINY), 0) == parse_profile(TINY).env.start  # no curriculum
+
+
+def test_set_start_moves_where_the_next_episodes_start():
+    from tornadodrone.profiles import StartConfig
+
+    prof = parse_profile(TINY)
+    env = TornadoVecEnv(prof.env, 64, seed=5)
+    env.set_start(StartConfig(height_above_pad_m=(0.1, 0.12), radius_m=(0.0, 0.02)))
+    env.reset()
+    w = env.world
+    rel = w.pos - w.pad.pos
+    assert np.all((rel[:, 2] >= 0.1) & (rel[:, 2] <= 0.12)) and np.all(np.hypot(rel[:, 0], rel[:, 1]) <= 0.02)
+    assert w.cfg.start != prof.env.start and env.cfg.start == prof.env.start  # the profile is untouched
+
+
+@pytest.mark.slow
+def test_training_with_a_curriculum_starts_episodes_near_the_pad_then_from_env_start(tmp_path, monkeypatch):
+    starts = []
+    real_set_start = TornadoVecEnv.set_start
+    monkeypatch.setattr(TornadoVecEnv, "set_start", lambda self, s: (starts.append(s), real_set_start(self, s)))
+    cur = {"height_above_pad_m": [0.1, 0.15], "radius_m": [0.0, 0.05], "full_at": 0.5}
+    prof = parse_profile({**TINY, "train": {**TINY["train"], "steps": 2000, "curriculum": cur}})
+    train(prof, tmp_path)
+    assert starts[0].height_above_pad_m == (0.1, 0.15) and starts[-1] == prof.env.start
+    highs = [s.height_above_pad_m[1] for s in starts]
+    assert highs == sorted(highs) and len(set(highs)) > 10  # it moved step by step, never back

@@ -577,6 +577,17 @@ class BaselineConfig(_Strict):
     )
 
 
+class CurriculumConfig(StartConfig):
+    """Training episodes start here first, and from ``env.start`` once ``full_at`` of the steps are done.
+
+    Each bound of the start ranges moves in a straight line with the step count, from this
+    section's to ``env.start``'s; evaluations always start from ``env.start``.
+    """
+
+    full_at: float = Field(0.5, gt=0, le=1, description="fraction of train.steps after which episodes start "
+                           "from env.start")
+
+
 class TrainConfig(_Strict):
     """TD3 (stable-baselines3) on the batched VecEnv."""
 
@@ -599,6 +610,9 @@ class TrainConfig(_Strict):
     fused_adam: bool = Field(True, description="torch's fused Adam (~20 % faster updates on CPU)")
     zero_init_actor: bool = Field(
         False, description="start the actor at action 0 (last layer zeroed): in residual mode, the guidance law"
+    )
+    curriculum: CurriculumConfig | None = Field(
+        None, description="start the training episodes closer to the pad first (unset: from env.start throughout)"
     )
     torch_threads: StrictInt = Field(1, gt=0, le=1024, description="1 keeps the other core for the env and evaluation")
     eval_every_steps: StrictInt = Field(50_000, gt=0, le=MAX_TRAIN_STEPS)

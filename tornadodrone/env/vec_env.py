@@ -14,7 +14,7 @@ from tornadodrone.env.landing_env import episode_info
 from tornadodrone.env.observation import OBS_DIM, measure, normalise
 from tornadodrone.env.reward import landing_reward, pad_distance
 from tornadodrone.env.world import World
-from tornadodrone.profiles import EnvConfig
+from tornadodrone.profiles import EnvConfig, StartConfig
 
 
 class TornadoVecEnv(VecEnv):
@@ -37,6 +37,11 @@ class TornadoVecEnv(VecEnv):
         self._actions = np.zeros((n_envs, 3))
         self._prev_d = np.zeros(n_envs)
         self._turns = env_turn_memory(cfg)  # the turn gate's memory, if the action contract has one
+
+    def set_start(self, start: StartConfig) -> None:
+        """Episodes reset from now on start from ``start`` (a training curriculum's)."""
+        if start != self.world.cfg.start:
+            self.world.cfg = self.world.cfg.model_copy(update={"start": start})
 
     def _obs(self) -> np.ndarray:
         self._meas = measure(self.world, self.cfg.realism)

@@ -55,6 +55,7 @@ from tornadodrone.profiles import (
     SEED_MAX,
     Profile,
     ProfileError,
+    StartConfig,
     dump_profile,
     load_profile,
     parse_profile,
@@ -119,6 +120,21 @@ def build_model(profile: Profile, env: VecEnv, seed: int, tb_dir: Path | None) -
     return model
 
 
+def curriculum_start(profile: Profile, steps: int) -> StartConfig:
+    """Where training episodes start after ``steps`` env steps: ``env.start``, or on the way to it.
+
+    With ``train.curriculum`` set, each bound of the start ranges moves linearly from the
+    curriculum's to ``env.start``'s over the first ``full_at * train.steps`` steps.
+    """
+    full, cur = profile.env.start, profile.train.curriculum
+    if cur is None:
+        return full
+    f = min(1.0, steps / (cur.full_at * profile.train.steps))
+    lerp = lambda a, b: (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))  # noqa: E731
+    return StartConfig(height_above_pad_m=lerp(cur.height_above_pad_m, full.height_above_pad_m),
+                       radius_m=lerp(cur.radius_m, full.radius_m))  # fmt: skip
+
+
 def _linear_layers(actor: torch.nn.Module) -> list[torch.nn.Linear]:
     """The Linear layers of an SB3 TD3 actor's ``mu`` network, input to output."""
     return [m for m in actor.mu if isinstance(m, torch.nn.Linear)]
@@ -169,8 +185,9 @@ class _TrainCallback(BaseCallback):
 class _Run:
     """State of one training run, shared by the callback and :func:`train`."""
 
-    def __init__(self, profile: Profile, folder: Path, total: int, state: dict, on_progress) -> None:
-        self.profile, self.folder, self.total = profile, folder, total
+    def __init__(self, profile: Profile, folder: Path, total: int, state: dict, on_progress,
+                 env: TornadoVecEnv) -> None:  # fmt: skip
+        self.profile, self.folder, self.total, self.env = profile, folder, total, env
         self.on_progress = on_progress
         self.finished: list[tuple[float, int, bool]] = []
         self.wall_before = state.get("wall_s", 0.0)
@@ -199,6 +216,8 @@ class _Run:
 
     def after_step(self, model: TD3) -> bool:
         tc, now, steps = self.profile.train, time.perf_counter(), model.num_timesteps
+        if tc.curriculum is not None:
+            self.env.set_start(curriculum_start(self.profile, steps))
         if steps - self.last_eval >= tc.eval_every_steps:
             self.evaluate(model)
         if now - self.last_ckpt >= tc.checkpoint_every_s:
@@ -417,13 +436,15 @@ def train(
     total = profile.train.steps if steps is None else steps
     # VecMonitor adds info["episode"] (return, length) that SB3 turns into rollout/ep_rew_mean and ep_len_mean;
     # the envs' info["is_success"] gives rollout/success_rate.
-    env = VecMonitor(TornadoVecEnv(profile.env, profile.train.n_envs, seed=profile.seed))
+    world_env = TornadoVecEnv(profile.env, profile.train.n_envs, seed=profile.seed)
+    env = VecMonitor(world_env)
     model = build_model(profile, env, profile.seed, out_dir / "tb")
     state = {}
     if ckpt is not None:
         state = apply_checkpoint(model, ckpt)
         _rewind_run(out_dir, state)
-    run = _Run(profile, out_dir, total, state, on_progress)
+    run = _Run(profile, out_dir, total, state, on_progress, world_env)
+    world_env.set_start(curriculum_start(profile, model.num_timesteps))  # before the first reset, or a resumed one
     probe = Agent.from_actor(export_actor(model, profile), f"{out_dir}: the actor trained with {profile.name}")
     table = [load_profile(p) for p in resolve_scenarios("table")] if profile.train.final_eval_episodes else []
     for scenario in [*run.scenarios, *table]:  # refuse a scenario the actor cannot fly before training, not after
