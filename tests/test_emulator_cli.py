@@ -93,14 +93,14 @@ def test_emulate_deck_adds_a_deck_to_the_profiles():
     from cflib.crazyflie import Crazyflie
     from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
 
-    proc = _start("--deck", "bcColorLedTop", "--deck", "bcLedRing")
+    proc = _start("--deck", "bcColorLedBot", "--deck", "bcLedRing")  # bcLedRing is the profile's already
     try:
         ready: list[str] = []
         uri = _ready(proc, ready)
-        assert "decks bcFlow2, bcColorLedTop, bcLedRing;" in ready[0]
+        assert "decks bcFlow2, bcMultiranger, bcLedRing, bcColorLedTop, bcColorLedBot;" in ready[0]
         cflib.crtp.init_drivers()
         with SyncCrazyflie(uri, cf=Crazyflie()) as scf:
-            present = [scf.cf.param.get_value(f"deck.{d}") for d in ("bcFlow2", "bcColorLedTop", "bcLedRing", "bcAI")]
+            present = [scf.cf.param.get_value(f"deck.{d}") for d in ("bcFlow2", "bcColorLedBot", "bcLedRing", "bcAI")]
         assert present == ["1", "1", "1", "0"]
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=10)

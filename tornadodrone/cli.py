@@ -866,8 +866,9 @@ def emulate(
     ] = None,
     deck: Annotated[
         list[str] | None,
-        typer.Option(help="A deck present besides the profile's (bcFlow2), by its firmware name: deck.NAME reads 1, "
-                     "with its params, logs and memories; repeatable, e.g. --deck bcLedRing --deck bcColorLedBot."),
+        typer.Option(help="A deck present besides the profile's (the default's: bcFlow2, bcMultiranger, bcLedRing, "
+                     "bcColorLedTop), by its firmware name: deck.NAME reads 1, with its params, logs and memories; "
+                     "repeatable, e.g. --deck bcLighthouse4 --deck bcColorLedBot."),
     ] = None,
 ) -> None:
     """Serve an emulated Crazyflie that unmodified cflib programs fly (URI udp://HOST:PORT) until Ctrl-C.

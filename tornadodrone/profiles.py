@@ -785,7 +785,10 @@ class EmulateConfig(_Strict):
     controller: Literal["crazyflie-pid", "dsl"] = Field(
         "crazyflie-pid", description="onboard controller: crazyflie-pid (the firmware's PID cascade) or dsl"
     )
-    decks: tuple[ShortText, ...] = Field(("bcFlow2",), description="deck drivers reported present (deck.<name> = 1)")
+    decks: tuple[ShortText, ...] = Field(
+        ("bcFlow2", "bcMultiranger", "bcLedRing", "bcColorLedTop"),
+        description="deck drivers reported present (deck.<name> = 1): by default those bitcraze's examples look for",
+    )
     pad: bool = Field(
         False, description="fly the scenario's pad; false: a 2 cm tile at rest stands in for it, so the floor is clear"
     )
