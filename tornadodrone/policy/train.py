@@ -130,9 +130,12 @@ def curriculum_start(profile: Profile, steps: int) -> StartConfig:
     if cur is None:
         return full
     f = min(1.0, steps / (cur.full_at * profile.train.steps))
-    lerp = lambda a, b: (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))  # noqa: E731
-    return StartConfig(height_above_pad_m=lerp(cur.height_above_pad_m, full.height_above_pad_m),
-                       radius_m=lerp(cur.radius_m, full.radius_m))  # fmt: skip
+
+    def towards_full(first: tuple[float, float], last: tuple[float, float]) -> tuple[float, float]:
+        return first[0] + f * (last[0] - first[0]), first[1] + f * (last[1] - first[1])
+
+    return StartConfig(height_above_pad_m=towards_full(cur.height_above_pad_m, full.height_above_pad_m),
+                       radius_m=towards_full(cur.radius_m, full.radius_m))  # fmt: skip
 
 
 def _linear_layers(actor: torch.nn.Module) -> list[torch.nn.Linear]:
