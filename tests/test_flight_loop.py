@@ -147,3 +147,68 @@ def test_loop_runs_at_the_setpoint_rate_on_the_fake_clock():
     assert code is ExitCode.FLIGHT_ENDED and log.reason == "no landing within 2 s"
     assert log.setpoint_rate_hz() == pytest.approx(100.0, rel=1e-6)
     assert "arm" in link.names() and link.names().index("arm") < link.names().index("takeoff")
+
+
+class JumpingMocap(FakeMocap):
+    """FakeMocap whose drone appears ``jump_m`` m aside from ``from_s`` on, for ``frames`` frames (None: for good)."""
+
+    def __init__(self, clock, from_s: float, jump_m: float = 1.0, frames: int | None = None) -> None:
+        super().__init__(clock)
+        self.from_s, self.jump_m, self.frames = clock.now() + from_s, jump_m, frames
+
+    def read(self):
+        frame = super().read()
+        if self.clock.now() >= self.from_s and (self.frames is None or self.frames > 0):
+            self.frames = None if self.frames is None else self.frames - 1
+            return frame._replace(drone_pos=frame.drone_pos + [self.jump_m, 0.0, 0.0])
+        return frame
+
+
+class StreamingLink(FakeLink):
+    """A FakeLink whose log packets keep arriving whether or not the flight sends anything (a live radio)."""
+
+    @property
+    def state(self):
+        self._state.last_log_s = self.clock.now()
+        return self._state
+
+    @state.setter
+    def state(self, value):
+        self._state = value
+
+
+def _fly_with(mocap_of, max_flight_s=2.0):
+    cfg = load_profile(ROOT / "profiles" / "flight" / "dry-run.yaml").flight
+    cfg = cfg.model_copy(update={"safety": cfg.safety.model_copy(update={"max_flight_s": max_flight_s})})
+    clock = FakeClock(100.0)
+    link, log = StreamingLink(clock), FlightLog()
+    code = fly(cfg, FlightPilot(stub_agent(0.0)), link, lambda: mocap_of(clock), log, clock)
+    return code, link, log
+
+
+def test_a_mocap_jump_that_persists_is_dropped_held_on_and_landed_on_without_ever_being_sent():
+    code, link, log = _fly_with(lambda clock: JumpingMocap(clock, from_s=1.0))
+    events = [what for _, what in log.events]
+    assert code is ExitCode.MOCAP_LOST and "mocap" in log.reason and "land" in link.names()
+    assert any(e.startswith("mocap jump: drone moved 1.00 m in") for e in events)
+    poses = np.array([c[1] for c in link.calls if c[0] == "extpose"])
+    assert np.all(np.abs(poses[:, 0]) < 0.01)  # the drone was never told it stood 1 m off
+
+
+def test_a_single_jumping_frame_is_dropped_and_the_flight_goes_on():
+    code, link, log = _fly_with(lambda clock: JumpingMocap(clock, from_s=1.0, frames=1))
+    events = [what for _, what in log.events]
+    assert code is ExitCode.FLIGHT_ENDED and log.reason == "no landing within 2 s"  # not a mocap loss
+    assert "mocap: 1 jumping frames dropped" in events
+
+
+def test_mocap_jump_allows_fast_real_motion_and_a_gap_but_not_a_teleport():
+    from tornadodrone.link import supervisor as sv
+
+    pad = np.zeros(3)
+    last = (0.0, np.zeros(3), pad)
+    assert sv.mocap_jump(last, 0.01, np.array([0.02, 0, 0]), pad, 0.1) is None  # 2 m/s for 10 ms
+    assert sv.mocap_jump(last, 0.1, np.array([0.5, 0, 0]), pad, 0.1) is None  # after a 0.1 s gap
+    assert "drone moved 0.30 m" in sv.mocap_jump(last, 0.01, np.array([0.3, 0, 0]), pad, 0.1)
+    assert "drone moved 1.00 m" in sv.mocap_jump(last, 5.0, np.array([1.0, 0, 0]), pad, 0.1)  # gap capped
+    assert "pad moved" in sv.mocap_jump(last, 0.01, np.zeros(3), np.array([0, 0.4, 0]), 0.1)

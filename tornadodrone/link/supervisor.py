@@ -17,7 +17,7 @@ Checks, first match wins (the rows that start before take-off live in the flight
 | Ctrl-C / SIGTERM | LAND | 130 |
 | a non-finite action or target | LAND | 1 |
 | drone outside the geofence | LAND | 7 |
-| mocap older than ``mocap_stale_s`` | HOLD; still stale ``hold_before_land_s`` later: LAND | 6 |
+| mocap older than ``mocap_stale_s`` (a :func:`mocap_jump` is none) | HOLD; stale ``hold_before_land_s`` on: LAND | 6 |
 | agent phase longer than ``max_flight_s`` | LAND | 1 |
 | touchdown on the pad (agent phase) | CUT | 0 |
 
@@ -182,3 +182,32 @@ def safe_target(target_m: np.ndarray, fence: Fence) -> np.ndarray | None:
 def finite_frame(*arrays: np.ndarray) -> bool:
     """Whether every array of a mocap frame is finite (a frame that is not is dropped)."""
     return all(bool(np.all(np.isfinite(a))) for a in arrays)
+
+
+# A body that moves faster than this between two mocap frames did not move: a marker swap, a
+# reflection taken for a marker, another body's pose. A Crazyflie here flies at most ~1.1 m/s
+# (the firmware's 1 m/s velocity cap and its 10 % overhead), the pads 1 m/s.
+MOCAP_MAX_SPEED_MPS = 5.0
+MOCAP_JUMP_SLACK_M = 0.05  # noise and a late frame's worth of motion
+
+
+def mocap_jump(last: tuple[float, np.ndarray, np.ndarray], t_s: float, drone_pos_m: np.ndarray,
+               pad_pos_m: np.ndarray, horizon_s: float) -> str | None:  # fmt: skip
+    """Why a mocap frame cannot follow the last one accepted, or None if it can.
+
+    A body jumps when it moved more than ``MOCAP_MAX_SPEED_MPS`` times the time since the last
+    accepted frame, that time capped at ``horizon_s`` (the stale-mocap limit), plus
+    ``MOCAP_JUMP_SLACK_M``. The cap makes a jump that persists stay a jump: its frames are
+    dropped, the mocap goes stale, and the stale rule holds and then lands.
+
+    Args:
+        last: (t [s], drone position (3,) [m], pad position (3,) [m]) of the last accepted frame.
+        t_s, drone_pos_m, pad_pos_m: the new frame's time [s] and positions [m].
+        horizon_s: the longest gap [s] over which motion is allowed for.
+    """
+    allowed_m = MOCAP_MAX_SPEED_MPS * min(max(0.0, t_s - last[0]), horizon_s) + MOCAP_JUMP_SLACK_M
+    for body, before, now in (("drone", last[1], drone_pos_m), ("pad", last[2], pad_pos_m)):
+        moved_m = float(np.linalg.norm(np.asarray(now) - before))
+        if moved_m > allowed_m:
+            return f"{body} moved {moved_m:.2f} m in {1000 * max(0.0, t_s - last[0]):.0f} ms"
+    return None
