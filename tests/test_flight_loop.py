@@ -49,7 +49,7 @@ class FakeLink:
         self._call("hl_stop")
 
     def send_extpose(self, pos_m, quat_xyzw):
-        self._call("extpose", np.array(pos_m))
+        self._call("extpose", np.array(pos_m), np.array(quat_xyzw))
 
     def send_position(self, target_m, yaw_rad=0.0):
         self._call("position", np.array(target_m, float))
@@ -199,7 +199,7 @@ def test_a_single_jumping_frame_is_dropped_and_the_flight_goes_on():
     code, link, log = _fly_with(lambda clock: JumpingMocap(clock, from_s=1.0, frames=1))
     events = [what for _, what in log.events]
     assert code is ExitCode.FLIGHT_ENDED and log.reason == "no landing within 2 s"  # not a mocap loss
-    assert "mocap: 1 jumping frames dropped" in events
+    assert "mocap: 1 frames dropped" in events
 
 
 def test_mocap_jump_allows_fast_real_motion_and_a_gap_but_not_a_teleport():
@@ -212,3 +212,22 @@ def test_mocap_jump_allows_fast_real_motion_and_a_gap_but_not_a_teleport():
     assert "drone moved 0.30 m" in sv.mocap_jump(last, 0.01, np.array([0.3, 0, 0]), pad, 0.1)
     assert "drone moved 1.00 m" in sv.mocap_jump(last, 5.0, np.array([1.0, 0, 0]), pad, 0.1)  # gap capped
     assert "pad moved" in sv.mocap_jump(last, 0.01, np.zeros(3), np.array([0, 0.4, 0]), 0.1)
+
+
+class ZeroQuaternionMocap(FakeMocap):
+    """FakeMocap whose drone attitude reads (0, 0, 0, 0) from ``from_s`` on: the tracker lost the body."""
+
+    def __init__(self, clock, from_s: float) -> None:
+        super().__init__(clock)
+        self.from_s = clock.now() + from_s
+
+    def read(self):
+        frame = super().read()
+        return frame._replace(drone_quat=np.zeros(4)) if self.clock.now() >= self.from_s else frame
+
+
+def test_a_zero_quaternion_is_never_sent_and_a_run_of_them_lands_the_drone():
+    code, link, log = _fly_with(lambda clock: ZeroQuaternionMocap(clock, from_s=1.0))
+    assert code is ExitCode.MOCAP_LOST and "land" in link.names()
+    assert any(what.startswith("mocap: drone quaternion of norm 0.00") for _, what in log.events)
+    assert all(abs(np.linalg.norm(c[2]) - 1) < 1e-9 for c in link.calls if c[0] == "extpose")

@@ -101,7 +101,7 @@ class Flight:
         self.pad_vel_estimator = PadVelocityEstimator(1, tau_s=PAD_VELOCITY_TAU_S)
         self.stop_requested: str | None = None  # set by the signal handler
         self.nonfinite: str | None = None  # what the agent produced that was not finite
-        self.jumps_dropped = 0  # mocap frames dropped in a row as jumps (sv.mocap_jump)
+        self.frames_dropped = 0  # mocap frames dropped in a row (sv.mocap_jump, sv.bad_quaternion)
         self._estop = threading.Event()
         self.t0 = clock.now()
 
@@ -118,17 +118,20 @@ class Flight:
         frame = self.mocap.read()
         if frame is None or not sv.finite_frame(frame.drone_pos, frame.drone_quat, frame.pad_pos):
             return  # a non-finite frame is a missing one: the stale-mocap rule handles a run of them
-        if self.frame is not None:  # a jump is a missing frame too, said once per run of them
+        # A jump or a broken attitude is a missing frame too, said once per run of them.
+        bad = sv.bad_quaternion(frame.drone_quat)
+        if bad is None and self.frame is not None:
             last = (self.frame.t_s, self.frame.drone_pos, self.frame.pad_pos)
             jump = sv.mocap_jump(last, frame.t_s, frame.drone_pos, frame.pad_pos, self.limits.mocap_stale_s)
-            if jump is not None:
-                if not self.jumps_dropped:
-                    self.log.event(self.now(), f"mocap jump: {jump}; frames dropped until the poses agree again")
-                self.jumps_dropped += 1
-                return
-            if self.jumps_dropped:
-                self.log.event(self.now(), f"mocap: {self.jumps_dropped} jumping frames dropped")
-                self.jumps_dropped = 0
+            bad = None if jump is None else f"mocap jump: {jump}"
+        if bad is not None:
+            if not self.frames_dropped:
+                self.log.event(self.now(), f"{bad}; frames dropped until they are whole and agree again")
+            self.frames_dropped += 1
+            return
+        if self.frames_dropped:
+            self.log.event(self.now(), f"mocap: {self.frames_dropped} frames dropped")
+            self.frames_dropped = 0
         self.pad_vel_mps = self.pad_vel_estimator.update(frame.pad_pos, frame.t_s)[0]
         self.frame, self.last_frame_s = frame, self.clock.now()
         self.link.send_extpose(frame.drone_pos, frame.drone_quat)

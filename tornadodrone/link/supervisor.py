@@ -184,6 +184,16 @@ def finite_frame(*arrays: np.ndarray) -> bool:
     return all(bool(np.all(np.isfinite(a))) for a in arrays)
 
 
+def bad_quaternion(quat_xyzw: np.ndarray) -> str | None:
+    """Why a mocap attitude (4,) cannot be sent to the drone (its norm is not within 0.9-1.1), or None.
+
+    A tracker that loses a body can report a zero quaternion; the drone's Kalman filter would fuse
+    it as an attitude.
+    """
+    norm = float(np.linalg.norm(quat_xyzw))
+    return None if 0.9 <= norm <= 1.1 else f"mocap: drone quaternion of norm {norm:.2f}"
+
+
 # A body that moves faster than this between two mocap frames did not move: a marker swap, a
 # reflection taken for a marker, another body's pose. A Crazyflie here flies at most ~1.1 m/s
 # (the firmware's 1 m/s velocity cap and its 10 % overhead), the pads 1 m/s.
