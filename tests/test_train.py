@@ -161,11 +161,12 @@ def test_a_curriculum_moves_the_start_from_its_ranges_to_env_start():
 
     prof = parse_profile({**TINY, "train": {**TINY["train"], "curriculum": {
         "height_above_pad_m": [0.1, 0.2], "radius_m": [0.0, 0.05], "full_at": 0.5}}})  # fmt: skip
-    first, half, full = (curriculum_start(prof, s) for s in (0, 1500, 3000))
+    first, half, full = (curriculum_start(prof, s, 6000) for s in (0, 1500, 3000))
     assert (first.height_above_pad_m, first.radius_m) == ((0.1, 0.2), (0.0, 0.05))
     assert half.height_above_pad_m == pytest.approx((0.2, 0.3)) and half.radius_m == pytest.approx((0.0, 0.1))
-    assert full == prof.env.start == curriculum_start(prof, 6000)  # from full_at * steps on: env.start
-    assert curriculum_start(parse_profile(TINY), 0) == parse_profile(TINY).env.start  # no curriculum
+    assert full == prof.env.start == curriculum_start(prof, 6000, 6000)  # from full_at * steps on: env.start
+    assert curriculum_start(prof, 3000, 12000).height_above_pad_m == pytest.approx((0.2, 0.3))  # train --steps
+    assert curriculum_start(parse_profile(TINY), 0, 6000) == parse_profile(TINY).env.start  # no curriculum
 
 
 def test_set_start_moves_where_the_next_episodes_start():

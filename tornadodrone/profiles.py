@@ -584,8 +584,8 @@ class CurriculumConfig(StartConfig):
     section's to ``env.start``'s; evaluations always start from ``env.start``.
     """
 
-    full_at: float = Field(0.5, gt=0, le=1, description="fraction of train.steps after which episodes start "
-                           "from env.start")
+    full_at: float = Field(0.5, gt=0, le=1, description="fraction of the run's steps (train.steps, or train "
+                           "--steps) after which episodes start from env.start")
 
 
 class TrainConfig(_Strict):

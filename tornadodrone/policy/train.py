@@ -120,16 +120,16 @@ def build_model(profile: Profile, env: VecEnv, seed: int, tb_dir: Path | None) -
     return model
 
 
-def curriculum_start(profile: Profile, steps: int) -> StartConfig:
-    """Where training episodes start after ``steps`` env steps: ``env.start``, or on the way to it.
+def curriculum_start(profile: Profile, steps: int, total_steps: int) -> StartConfig:
+    """Where training episodes start after ``steps`` of a run's ``total_steps`` env steps.
 
-    With ``train.curriculum`` set, each bound of the start ranges moves linearly from the
-    curriculum's to ``env.start``'s over the first ``full_at * train.steps`` steps.
+    ``env.start``; with ``train.curriculum`` set, each bound of the start ranges moves linearly
+    from the curriculum's to ``env.start``'s over the first ``full_at * total_steps`` steps.
     """
     full, cur = profile.env.start, profile.train.curriculum
     if cur is None:
         return full
-    f = min(1.0, steps / (cur.full_at * profile.train.steps))
+    f = min(1.0, steps / (cur.full_at * total_steps))
 
     def towards_full(first: tuple[float, float], last: tuple[float, float]) -> tuple[float, float]:
         return first[0] + f * (last[0] - first[0]), first[1] + f * (last[1] - first[1])
@@ -220,7 +220,7 @@ class _Run:
     def after_step(self, model: TD3) -> bool:
         tc, now, steps = self.profile.train, time.perf_counter(), model.num_timesteps
         if tc.curriculum is not None:
-            self.env.set_start(curriculum_start(self.profile, steps))
+            self.env.set_start(curriculum_start(self.profile, steps, self.total))
         if steps - self.last_eval >= tc.eval_every_steps:
             self.evaluate(model)
         if now - self.last_ckpt >= tc.checkpoint_every_s:
@@ -447,7 +447,7 @@ def train(
         state = apply_checkpoint(model, ckpt)
         _rewind_run(out_dir, state)
     run = _Run(profile, out_dir, total, state, on_progress, world_env)
-    world_env.set_start(curriculum_start(profile, model.num_timesteps))  # before the first reset, or a resumed one
+    world_env.set_start(curriculum_start(profile, model.num_timesteps, total))  # before the first (resumed) reset
     probe = Agent.from_actor(export_actor(model, profile), f"{out_dir}: the actor trained with {profile.name}")
     table = [load_profile(p) for p in resolve_scenarios("table")] if profile.train.final_eval_episodes else []
     for scenario in [*run.scenarios, *table]:  # refuse a scenario the actor cannot fly before training, not after
