@@ -11,8 +11,8 @@
 #     tilt (random horizontal offsets: two episodes in three), while held offsets stay below 30
 #     degrees; the cost makes the actor keep its offsets small where it does not need them;
 #   - a start curriculum: training episodes start 0.2-0.25 m above the pad and within 0.1 m of it
-#     first, and from the scenarios' start (0.6-1.5 m up, within 1 m) from half the steps on: from
-#     the full start an actor that has not yet landed rarely finds a landing to learn from.
+#     first, and from the scenarios' start (0.6-1.5 m up, within 1 m) from 80 % of the steps on:
+#     from the full start an actor that has not yet landed rarely finds a landing to learn from.
 name: pure-drl
 seed: 1
 env:
@@ -49,4 +49,4 @@ train:
   eval_episodes: 40
   eval_scenarios: [lmpl, cmpl, ctl, chase]
   checkpoint_every_s: 180
-  curriculum: {height_above_pad_m: [0.2, 0.25], radius_m: [0.0, 0.1], full_at: 0.5}
+  curriculum: {height_above_pad_m: [0.2, 0.25], radius_m: [0.0, 0.1], full_at: 0.8}
