@@ -866,7 +866,8 @@ def emulate(
     ] = None,
     deck: Annotated[
         list[str] | None,
-        typer.Option(help="A deck present besides the profile's (the default's: bcFlow2, bcMultiranger, bcLedRing, "
+        typer.Option(metavar="<name>",
+                     help="A deck present besides the profile's (the default's: bcFlow2, bcMultiranger, bcLedRing, "
                      "bcColorLedTop), by its firmware name: deck.NAME reads 1, with its params, logs and memories; "
                      "repeatable, e.g. --deck bcLighthouse4 --deck bcColorLedBot."),
     ] = None,
