@@ -167,3 +167,9 @@ def test_the_active_marker_deck_has_the_firmwares_ids_and_deck_id():
         ids = [int(scf.cf.param.get_value(f"activeMarker.{side}")) for side in ("front", "back", "left", "right")]
         assert ids == [1, 3, 4, 2] and scf.cf.param.get_value("activeMarker.mode") == "3"  # qualisys
         assert fm.DECK_IDS["bcActiveMarker"] == (0xBC, 0x11) and emu.memories[1].data[5:7] == bytes([0xBC, 0x11])
+
+
+def test_a_deckctrl_image_keeps_its_size_and_checksum_with_a_name_too_long_for_it():
+    image = fm.deckctrl_image("bcSomeVeryLongDeckName", 0xBC, 0x13)
+    assert len(image) == fm.DECKCTRL_BYTES and sum(image[:32]) % 256 == 0
+    assert bytes(image[7:22]) == b"bcSomeVeryLongD"[:14] + b"\x00"  # 14 characters and the NUL

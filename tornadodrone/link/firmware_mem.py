@@ -126,7 +126,8 @@ def deckctrl_image(name: str, vid: int, pid: int, revision: str = "A") -> bytear
     """A DeckCtrl deck's configuration page: its 32-byte info block (bytes summing to 0 mod 256), then erased."""
     info = bytearray(32)
     info[0:7] = bytes([0xBC, 0xDC, 1, 0, vid, pid, ord(revision)])  # magic (big-endian), firmware 1.0 (ours)
-    info[7 : 7 + len(name)] = name.encode("latin-1")[:14]  # 15 bytes, NUL-terminated
+    text = name.encode("latin-1")[:14]
+    info[7 : 7 + len(text)] = text  # 15 bytes, NUL-terminated
     info[0x16:0x19] = bytes([25, 6, 1])  # production date 2025-06-01 (ours; the firmware refuses a zero date)
     info[31] = -sum(info[:31]) & 0xFF
     return info + b"\xff" * (DECKCTRL_BYTES - len(info))
