@@ -205,13 +205,17 @@ def test_a_single_jumping_frame_is_dropped_and_the_flight_goes_on():
 def test_mocap_jump_allows_fast_real_motion_and_a_gap_but_not_a_teleport():
     from tornadodrone.link import supervisor as sv
 
-    pad = np.zeros(3)
-    last = (0.0, np.zeros(3), pad)
-    assert sv.mocap_jump(last, 0.01, np.array([0.02, 0, 0]), pad, 0.1) is None  # 2 m/s for 10 ms
-    assert sv.mocap_jump(last, 0.1, np.array([0.5, 0, 0]), pad, 0.1) is None  # after a 0.1 s gap
-    assert "drone moved 0.30 m" in sv.mocap_jump(last, 0.01, np.array([0.3, 0, 0]), pad, 0.1)
-    assert "drone moved 1.00 m" in sv.mocap_jump(last, 5.0, np.array([1.0, 0, 0]), pad, 0.1)  # gap capped
-    assert "pad moved" in sv.mocap_jump(last, 0.01, np.zeros(3), np.array([0, 0.4, 0]), 0.1)
+    quat = np.array([0.0, 0.0, 0.0, 1.0])
+
+    def frame(t_s, drone=(0.0, 0.0, 0.0), pad=(0.0, 0.0, 0.0)):
+        return MocapFrame(t_s, np.array(drone), quat, np.array(pad), quat)
+
+    last = frame(0.0)
+    assert sv.mocap_jump(last, frame(0.01, drone=(0.02, 0, 0)), 0.1) is None  # 2 m/s for 10 ms
+    assert sv.mocap_jump(last, frame(0.1, drone=(0.5, 0, 0)), 0.1) is None  # after a 0.1 s gap
+    assert "drone moved 0.30 m" in sv.mocap_jump(last, frame(0.01, drone=(0.3, 0, 0)), 0.1)
+    assert "drone moved 1.00 m" in sv.mocap_jump(last, frame(5.0, drone=(1.0, 0, 0)), 0.1)  # gap capped
+    assert "pad moved" in sv.mocap_jump(last, frame(0.01, pad=(0, 0.4, 0)), 0.1)
 
 
 class ZeroQuaternionMocap(FakeMocap):

@@ -121,8 +121,7 @@ class Flight:
         # A jump or a broken attitude is a missing frame too, said once per run of them.
         bad = sv.bad_quaternion(frame.drone_quat)
         if bad is None and self.frame is not None:
-            last = (self.frame.t_s, self.frame.drone_pos, self.frame.pad_pos)
-            jump = sv.mocap_jump(last, frame.t_s, frame.drone_pos, frame.pad_pos, self.limits.mocap_stale_s)
+            jump = sv.mocap_jump(self.frame, frame, self.limits.mocap_stale_s)
             bad = None if jump is None else f"mocap jump: {jump}"
         if bad is not None:
             if not self.frames_dropped:

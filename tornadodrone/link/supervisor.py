@@ -28,11 +28,14 @@ from __future__ import annotations
 
 import math
 from enum import Enum
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from tornadodrone.errors import ExitCode
+
+if TYPE_CHECKING:  # for the annotation only: mocap.py brings the emulator with it
+    from tornadodrone.link.mocap import MocapFrame
 
 
 class Action(Enum):
@@ -201,9 +204,8 @@ MOCAP_MAX_SPEED_MPS = 5.0
 MOCAP_JUMP_SLACK_M = 0.05  # noise and a late frame's worth of motion
 
 
-def mocap_jump(last: tuple[float, np.ndarray, np.ndarray], t_s: float, drone_pos_m: np.ndarray,
-               pad_pos_m: np.ndarray, horizon_s: float) -> str | None:  # fmt: skip
-    """Why a mocap frame cannot follow the last one accepted, or None if it can.
+def mocap_jump(last: MocapFrame, new: MocapFrame, horizon_s: float) -> str | None:
+    """Why mocap frame ``new`` cannot follow ``last``, the last one accepted, or None if it can.
 
     A body jumps when it moved more than ``MOCAP_MAX_SPEED_MPS`` times the time since the last
     accepted frame, that time capped at ``horizon_s`` (the stale-mocap limit), plus
@@ -211,13 +213,13 @@ def mocap_jump(last: tuple[float, np.ndarray, np.ndarray], t_s: float, drone_pos
     dropped, the mocap goes stale, and the stale rule holds and then lands.
 
     Args:
-        last: (t [s], drone position (3,) [m], pad position (3,) [m]) of the last accepted frame.
-        t_s, drone_pos_m, pad_pos_m: the new frame's time [s] and positions [m].
+        last, new: frames (their time [s], drone and pad positions (3,) [m] are read).
         horizon_s: the longest gap [s] over which motion is allowed for.
     """
-    allowed_m = MOCAP_MAX_SPEED_MPS * min(max(0.0, t_s - last[0]), horizon_s) + MOCAP_JUMP_SLACK_M
-    for body, before, now in (("drone", last[1], drone_pos_m), ("pad", last[2], pad_pos_m)):
+    gap_s = max(0.0, new.t_s - last.t_s)
+    allowed_m = MOCAP_MAX_SPEED_MPS * min(gap_s, horizon_s) + MOCAP_JUMP_SLACK_M
+    for body, before, now in (("drone", last.drone_pos, new.drone_pos), ("pad", last.pad_pos, new.pad_pos)):
         moved_m = float(np.linalg.norm(np.asarray(now) - before))
         if moved_m > allowed_m:
-            return f"{body} moved {moved_m:.2f} m in {1000 * max(0.0, t_s - last[0]):.0f} ms"
+            return f"{body} moved {moved_m:.2f} m in {1000 * gap_s:.0f} ms"
     return None
