@@ -55,7 +55,7 @@ def run_suite(
     runfolder.write_run(out_dir, run_meta(kind, results, time.perf_counter() - t0, extra))
     if cut:
         raise Interrupted(f"interrupted: {out_dir} holds the {len(results)} of {len(profiles)} scenarios that "
-                             f"finished (not run: {', '.join(not_run)})")
+                          f"finished (not run: {', '.join(not_run)})")
     return results
 
 
