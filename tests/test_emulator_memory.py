@@ -16,8 +16,8 @@ DECKS = ("bcFlow2", "bcLedRing", "bcLighthouse4")
 pytestmark = pytest.mark.slow
 
 
-def _emulator(state_path=None):
-    return CrazyflieEmulator(emulator_env(CFG), port=0, drone_start_m=CFG.drone_start_m, decks=DECKS,
+def _emulator(state_path=None, decks=DECKS):
+    return CrazyflieEmulator(emulator_env(CFG), port=0, drone_start_m=CFG.drone_start_m, decks=decks,
                              state_path=state_path)  # fmt: skip
 
 
@@ -133,8 +133,7 @@ def test_a_colour_led_deck_takes_its_colour_and_logs_its_temperature():
     from cflib.crazyflie.log import LogConfig
     from cflib.crazyflie.mem import MemoryElement
 
-    decks = ("bcFlow2", "bcColorLedBot")
-    with CrazyflieEmulator(emulator_env(CFG), port=0, decks=decks) as emu, _session(emu) as scf:
+    with _emulator(decks=("bcFlow2", "bcColorLedBot")) as emu, _session(emu) as scf:
         param = scf.cf.param
         assert (param.get_value("deck.bcColorLedBot"), param.get_value("deck.bcColorLedTop")) == ("1", "0")
         assert param.get_value("deckTest.bcColorLedBot") == str(toc.COLOR_LED_TESTS_PASSED)
@@ -163,7 +162,7 @@ def test_a_colour_led_deck_takes_its_colour_and_logs_its_temperature():
 
 
 def test_the_active_marker_deck_has_the_firmwares_ids_and_deck_id():
-    with CrazyflieEmulator(emulator_env(CFG), port=0, decks=("bcActiveMarker",)) as emu, _session(emu) as scf:
+    with _emulator(decks=("bcActiveMarker",)) as emu, _session(emu) as scf:
         ids = [int(scf.cf.param.get_value(f"activeMarker.{side}")) for side in ("front", "back", "left", "right")]
         assert ids == [1, 3, 4, 2] and scf.cf.param.get_value("activeMarker.mode") == "3"  # qualisys
         assert fm.DECK_IDS["bcActiveMarker"] == (0xBC, 0x11) and emu.memories[1].data[5:7] == bytes([0xBC, 0x11])

@@ -103,12 +103,14 @@ def stub_agent(value: float) -> Agent:
     return agent
 
 
-def run(value: float, drone_m=(0.0, 0.0, 1.2), vbat_v=4.1, max_flight_s=40.0):
+def run(value: float, drone_m=(0.0, 0.0, 1.2), vbat_v=4.1, max_flight_s=40.0, mocap_of=None, link_cls=None):
+    """Fly the stub agent; ``mocap_of(clock)`` and ``link_cls`` replace FakeMocap and FakeLink."""
     cfg = load_profile(ROOT / "profiles" / "flight" / "dry-run.yaml").flight
     cfg = cfg.model_copy(update={"safety": cfg.safety.model_copy(update={"max_flight_s": max_flight_s})})
     clock = FakeClock(100.0)
-    link, log = FakeLink(clock, vbat_v), FlightLog()
-    code = fly(cfg, FlightPilot(stub_agent(value)), link, lambda: FakeMocap(clock, drone_m), log, clock)
+    link, log = (link_cls or FakeLink)(clock, vbat_v), FlightLog()
+    mocap = (lambda: mocap_of(clock)) if mocap_of else (lambda: FakeMocap(clock, drone_m))
+    code = fly(cfg, FlightPilot(stub_agent(value)), link, mocap, log, clock)
     return code, link, log
 
 
@@ -177,13 +179,8 @@ class StreamingLink(FakeLink):
         self._state = value
 
 
-def _fly_with(mocap_of, max_flight_s=2.0):
-    cfg = load_profile(ROOT / "profiles" / "flight" / "dry-run.yaml").flight
-    cfg = cfg.model_copy(update={"safety": cfg.safety.model_copy(update={"max_flight_s": max_flight_s})})
-    clock = FakeClock(100.0)
-    link, log = StreamingLink(clock), FlightLog()
-    code = fly(cfg, FlightPilot(stub_agent(0.0)), link, lambda: mocap_of(clock), log, clock)
-    return code, link, log
+def _fly_with(mocap_of):
+    return run(0.0, max_flight_s=2.0, mocap_of=mocap_of, link_cls=StreamingLink)
 
 
 def test_a_mocap_jump_that_persists_is_dropped_held_on_and_landed_on_without_ever_being_sent():
