@@ -71,6 +71,8 @@ def _rewrite_csv(path, change):
          "spl/episodes.csv", "2 episodes, run.json says 3"),
         (lambda d: _rewrite_csv(d / "spl/episodes.csv", lambda df: df.assign(wind_fraction="lots")),
          "spl/episodes.csv", "wind_fraction"),
+        (lambda d: _rewrite_csv(d / "spl/episodes.csv", lambda df: df.assign(touchdown_offset_cm=float("inf"))),
+         "spl/episodes.csv", "infinite values in touchdown_offset_cm"),
         (lambda d: _rewrite_csv(d / "spl/episodes.csv", lambda df: df.assign(outcome="landed")),
          "spl/episodes.csv", "outcome"),
         (lambda d: (d / "spl/summary.json").write_text('{"mean": NaN}'), "spl/summary.json", "NaN"),

@@ -347,6 +347,9 @@ def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
     bad = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS and not pd.api.types.is_numeric_dtype(df[c])]
     if bad:
         raise RunFolderError(f"{path}: non-numeric values in {', '.join(bad)}")
+    infinite = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS and np.isinf(df[c].to_numpy(float)).any()]
+    if infinite:  # an empty cell (NaN) means "none"; no measurement is infinite
+        raise RunFolderError(f"{path}: infinite values in {', '.join(infinite)}")
     if not set(df["outcome"].dropna()) <= set(OUTCOMES):
         raise RunFolderError(f"{path}: outcome must be success, crash or timeout")
     if expected_rows is not None and len(df) != expected_rows:
