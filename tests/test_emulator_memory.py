@@ -128,6 +128,67 @@ def test_deck_memory_lists_the_decks_with_a_memory_and_reads_them():
         assert addr == 0 and bytes(data) == bytes(10)
 
 
+def _geometry(origin, valid=True):
+    from cflib.crazyflie.mem import LighthouseBsGeometry
+
+    geo = LighthouseBsGeometry()
+    geo.origin, geo.valid = list(origin), valid
+    geo.rotation_matrix = [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]
+    return geo
+
+
+def _calibration(uid, phase):
+    from cflib.crazyflie.mem import LighthouseBsCalibration
+
+    calib = LighthouseBsCalibration()
+    calib.uid, calib.valid, calib.sweeps[0].phase, calib.sweeps[1].tilt = uid, True, phase, -0.0475
+    return calib
+
+
+def test_lighthouse_geometry_and_calibration_are_written_stored_and_back_after_a_restart(tmp_path):
+    """What cfclient's lighthouse tab and bitcraze's upload_geos do through cflib's LighthouseConfigWriter."""
+    from cflib.crazyflie.mem import LighthouseMemHelper, MemoryElement
+    from cflib.localization import LighthouseConfigWriter
+
+    state = tmp_path / "cf.json"
+    with _emulator(state) as emu, _session(emu) as scf:
+        (mem,) = _mems(scf, MemoryElement.TYPE_LH)
+        assert mem.size == fm.LH_CALIB_ADDRESS + 4 * fm.LH_CALIB_BYTES  # how cfclient counts 4 base stations
+        assert scf.cf.param.get_value("lighthouse.systemType") == "2"
+        writer = LighthouseConfigWriter(scf.cf, nr_of_base_stations=4)
+        geos = {0: _geometry([-1.9, 2.4, 2.6]), 1: _geometry([1.8, -2.2, 2.5])}
+        ok = _wait(lambda cb: writer.write_and_store_config(cb, geos=geos, calibs={1: _calibration(0x2C4E7A11, 0.011)}))
+        assert ok == (True,)  # every write done and the firmware's LH_PERSIST_DATA answer says stored
+        stored = json.loads(state.read_text())["lighthouse"]
+        assert sorted(stored["geo"]) == ["0", "1", "2", "3"] and sorted(stored["calib"]) == ["0", "1", "2", "3"]
+    with _emulator(state) as emu, _session(emu) as scf:  # power-cycled: the firmware reads them back from storage
+        helper = LighthouseMemHelper(scf.cf)
+        (read,) = _wait(helper.read_all_geos)
+        assert sorted(read) == [0, 1, 2, 3]  # channels beyond the firmware's 4 fail to read and are skipped
+        assert read[0].valid and read[1].valid and not read[2].valid
+        assert read[0].origin == pytest.approx([-1.9, 2.4, 2.6]) and read[1].rotation_matrix[0] == [0.0, 0.0, -1.0]
+        (calibs,) = _wait(helper.read_all_calibs)
+        assert calibs[1].valid and calibs[1].uid == 0x2C4E7A11 and not calibs[0].valid
+        assert calibs[1].sweeps[0].phase == pytest.approx(0.011) and calibs[1].sweeps[1].tilt == pytest.approx(-0.0475)
+
+
+def test_lighthouse_writes_beyond_the_firmwares_base_stations_fail_and_a_partial_geometry_is_invalid():
+    from cflib.crazyflie.mem import LighthouseMemHelper, MemoryElement
+    from cflib.localization import LighthouseConfigWriter
+
+    with _emulator() as emu, _session(emu) as scf:
+        writer = LighthouseConfigWriter(scf.cf)  # cflib's default: 16 base stations
+        assert _wait(lambda cb: writer.write_and_store_config(cb, geos={0: _geometry([0.0, 0.0, 2.0])})) == (False,)
+        (mem,) = _mems(scf, MemoryElement.TYPE_LH)
+        lh = next(m for m in emu.memories if m.type_id == fm.MEM_TYPE_LH)
+        assert lh.struct_bytes(0, calibration=False)[fm.LH_GEO_VALID] == 1  # channel 0 was still written
+        # the firmware invalidates a geometry on each write; only the write ending with the valid byte sets it
+        scf.cf.mem.write(mem, 0, bytes(12), flush_queue=True)  # the origin alone
+        assert emu.wait_for(lambda e: lh.struct_bytes(0, calibration=False)[fm.LH_GEO_VALID] == 0, 5)
+        (read,) = _wait(LighthouseMemHelper(scf.cf).read_all_geos)
+        assert not read[0].valid and read[0].origin == [0.0, 0.0, 0.0]
+
+
 def test_a_colour_led_deck_takes_its_colour_and_logs_its_temperature():
     """What bitcraze's color_led_set / color_led_cycle do: find the deck, log its thermal state, set a colour."""
     from cflib.crazyflie.log import LogConfig

@@ -10,9 +10,10 @@ answers cflib as the firmware does:
 - **Params**: read, write, set-by-name, extended type (persistent flag), persistent store /
   get-state / clear, default value, with the firmware's error replies; gain params feed the
   onboard ``crazyflie-pid`` cascade.
-- **Memory**: those of :mod:`~tornadodrone.link.firmware_mem` (EEPROM, the decks' 1-wire
-  memories, LED ring, trajectories, deck memory); the EEPROM and stored params persist in a
-  state file when given one.
+- **Memory**: those of :mod:`~tornadodrone.link.firmware_mem` (EEPROM, the decks' 1-wire and
+  DeckCtrl memories, LED ring, lighthouse, trajectories, deck memory); the EEPROM, stored params
+  and the lighthouse geometry and calibration stored (the localization port's
+  ``LH_PERSIST_DATA``) persist in a state file when given one.
 - **Commander**: the setpoints of :mod:`~tornadodrone.link.firmware_commander`; high level
   take-off, land, go_to (relative and absolute), stop, define and start poly4d trajectories
   (uncompressed and compressed).
@@ -222,9 +223,10 @@ class CrazyflieEmulator:
             ``CONFIG_MOTORS_REQUIRE_ARMING`` (src/modules/src/supervisor.c, Kconfig); an arming
             request, a disarm or an emergency stop still count.
         arena_m: setpoints beyond +-x, +-y [m] or above z [m] are clipped there, with a console line.
-        state_path: a JSON file holding what the firmware keeps in its EEPROM (the EEPROM image
-            and the persistent params stored): read at start if it exists, rewritten on every
-            change, so a restarted emulator comes back as a power-cycled Crazyflie does.
+        state_path: a JSON file holding what the firmware keeps in its EEPROM (the EEPROM image,
+            the persistent params and the lighthouse geometry and calibration stored): read at
+            start if it exists, rewritten on every change, so a restarted emulator comes back as
+            a power-cycled Crazyflie does.
     """
 
     def __init__(
@@ -274,8 +276,13 @@ class CrazyflieEmulator:
         self.hl_traj = None
         self.trajectories: dict[int, fc.Trajectory | fc.CompressedTrajectory] = {}
         self.state_path = Path(state_path) if state_path is not None else None
-        eeprom, stored = self._load_state()
+        eeprom, stored, self.lighthouse_stored = self._load_state()
         self.memories = fm.build_memories(decks, eeprom)
+        for m in self.memories:  # at boot the firmware reads what it stored into the lighthouse memory
+            if isinstance(m, fm.LighthouseMemory):
+                for kind, structs in self.lighthouse_stored.items():
+                    for bs, raw in structs.items():
+                        m.set_struct(bs, kind == "calib", raw)
         self.traj_memory = fm.memory_of(self.memories, fm.MEM_TYPE_TRAJ).data
         self.eeprom = fm.memory_of(self.memories, fm.MEM_TYPE_EEPROM).data
         self.last_setpoint_s = 0.0
@@ -376,22 +383,29 @@ class CrazyflieEmulator:
                     f"foreign {c.foreign}")  # fmt: skip
 
     # ------------------------------------------------------------------ persistent state
-    def _load_state(self) -> tuple[bytearray | None, dict[int, float]]:
-        """The EEPROM image and stored params of ``state_path``; (None, {}) without one; ValueError if unreadable."""
+    def _load_state(self) -> tuple[bytearray | None, dict[int, float], dict[str, dict[int, bytes]]]:
+        """The EEPROM image, stored params and stored lighthouse structs (``{"geo"|"calib": {base station:
+        bytes}}``) of ``state_path``; (None, {}, empty) without one; ValueError if unreadable."""
         path = self.state_path
+        lighthouse: dict[str, dict[int, bytes]] = {"geo": {}, "calib": {}}
         if path is None or not path.exists():
-            return None, {}
+            return None, {}, lighthouse
         if not path.is_file():  # a pipe would block the read
             raise ValueError(f"{path}: not an emulator state file (not a regular file)")
         try:
             raw = jsonfile.loads(path.read_text())
             eeprom = bytearray.fromhex(raw["eeprom"])
             stored = {toc.param_index(*name.split(".", 1)): float(v) for name, v in raw["stored_params"].items()}
+            for kind, size in (("geo", fm.LH_GEO_BYTES), ("calib", fm.LH_CALIB_BYTES)):
+                for bs, text in raw.get("lighthouse", {}).get(kind, {}).items():  # a state file may predate it
+                    if not 0 <= int(bs) < fm.LH_BASE_STATIONS or len(bytes.fromhex(text)) != size:
+                        raise ValueError(f"lighthouse {kind} {bs!r}: not a base station's {size} bytes")
+                    lighthouse[kind][int(bs)] = bytes.fromhex(text)
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"{path}: not an emulator state file ({type(exc).__name__}: {exc})") from None
         if len(eeprom) != fm.EEPROM_BYTES:
             raise ValueError(f"{path}: eeprom holds {len(eeprom)} bytes, not {fm.EEPROM_BYTES}")
-        return eeprom, stored
+        return eeprom, stored, lighthouse
 
     def _save_state(self) -> None:
         if self.state_path is None:
@@ -399,7 +413,10 @@ class CrazyflieEmulator:
         names = {f"{toc.PARAM_TOC[i].group}.{toc.PARAM_TOC[i].name}": v for i, v in self.stored.items()}
         tmp = self.state_path.with_name(self.state_path.name + ".tmp")
         try:
-            tmp.write_text(json.dumps({"eeprom": self.eeprom.hex(), "stored_params": names}, indent=1))
+            lighthouse = {kind: {str(bs): raw.hex() for bs, raw in structs.items()}
+                          for kind, structs in self.lighthouse_stored.items()}  # fmt: skip
+            state = {"eeprom": self.eeprom.hex(), "stored_params": names, "lighthouse": lighthouse}
+            tmp.write_text(json.dumps(state, indent=1))
             os.replace(tmp, self.state_path)
         except OSError as exc:  # the write still holds until the emulator stops; a restart will not see it
             self._print(f"SYS: cannot save the state to {self.state_path} ({exc.strerror or exc})")
@@ -682,6 +699,8 @@ class CrazyflieEmulator:
             "range": [max(0.0, pos[2]) * 1000, *[8000.0] * 5],  # nothing in reach: cflib's Multiranger reads None
             "controller": [thrust, rpy[0], -rpy[1], rpy[2], rpy[0], -rpy[1], rpy[2], *gyro],
             "activeMarker": [0, int("bcActiveMarker" in self.decks)],
+            # no base station in sight: nothing received, so nothing to the estimator
+            "lighthouse": [0, (1 << fm.LH_BASE_STATIONS) - 1 if "bcLighthouse4" in self.decks else 0, 0, 0, 0, 0],
             # a colour LED deck at room temperature, never throttled; its LED currents are not modelled
             **{f"colorLed{d[-3:]}": [COLOR_LED_DECK_TEMP_C * (d in self.decks), 0, 0, 0, 0, 0]
                for d in toc.COLOR_LED_DECKS},
@@ -885,9 +904,26 @@ class CrazyflieEmulator:
             pose = struct.unpack("<7f", data[1:29])
             fc._finite(*pose)
             self.extpose, self.last_extpose_s = pose, self.now()
+        elif ch == crtp.LOC_CH_GENERIC and data[0] == crtp.LOC_LH_PERSIST_DATA and len(data) >= 5:
+            self._persist_lighthouse(*struct.unpack("<HH", data[1:5]))
         elif ch == crtp.LOC_CH_GENERIC and data[0] in (crtp.LOC_EMERGENCY_STOP, crtp.LOC_EMERGENCY_STOP_WATCHDOG):
             if data[0] == crtp.LOC_EMERGENCY_STOP:
                 self._emergency_stop()
+
+    def _persist_lighthouse(self, geo_mask: int, calib_mask: int) -> None:
+        """Store the base stations the masks name (bit i: base station i), then answer as the firmware does.
+
+        crtp_localization_service.c answers ``(LH_PERSIST_DATA, ok)``; base stations beyond the
+        firmware's count are skipped, not failed.
+        """
+        mem = next((m for m in self.memories if isinstance(m, fm.LighthouseMemory)), None)
+        if mem is not None:
+            for bs in range(fm.LH_BASE_STATIONS):
+                for kind, mask in (("geo", geo_mask), ("calib", calib_mask)):
+                    if mask >> bs & 1:
+                        self.lighthouse_stored[kind][bs] = mem.struct_bytes(bs, kind == "calib")
+            self._save_state()
+        self._send(crtp.LOCALIZATION, crtp.LOC_CH_GENERIC, bytes([crtp.LOC_LH_PERSIST_DATA, 1]))
 
     def _supervisor_bits(self) -> int:
         # firmware supervisor.c: bit 0 can be armed, 1 armed, 2 auto arm, 3 can fly, 4 flying

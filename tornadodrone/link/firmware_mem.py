@@ -11,6 +11,7 @@ bytes and answers reads and writes. Layouts (as cflib's ``cflib/crazyflie/mem`` 
 | a DeckCtrl memory per DeckCtrl deck | 0x21 | 2048 B, read-only: ``0xBCDC``, version, vid, pid, rev, name, date, sum |
 | LED ring colours (12 LEDs, RGB565) | 0x10 | 24 bytes, while the LED-ring deck is present |
 | LED ring timings | 0x17 | ``(time, rgb565, flags)`` quads, while the LED-ring deck is present |
+| lighthouse (with the lighthouse deck) | 0x14 | a 0x100 page per base station: geometry at 0, calibration at 0x1000 |
 | trajectories | 0x12 | 4096 bytes (crtp_commander_high_level.c) |
 | deck memory | 0x19 | version 3 info section (8 entries of 32 bytes), command section at 0x1000 |
 
@@ -23,6 +24,13 @@ The colour LED decks carry a microcontroller and are found through the DeckCtrl 
 1-wire one (its firmware version, production date and serial are ours). A deck memory's name
 is its driver's name, with ``:`` and the memory's id where the driver gives one
 (src/deck/core/deck_memory.c: ``"bcColorLedBot:col"``).
+
+The lighthouse memory is lighthouse_position_est.c's: base station ``i``'s geometry (origin, 3 x 3
+rotation as floats, a valid byte) at ``0x100 * i``, its calibration (two sweeps of seven floats,
+uid, a valid byte) at ``0x1000 + 0x100 * i``, for the firmware's default
+``CONFIG_DECK_LIGHTHOUSE_MAX_N_BS`` of 4 base stations; a read or write past a base station's
+struct, or of a base station beyond the 4, fails, and a geometry write clears that base
+station's valid byte first (the write that ends with it sets it again).
 """
 
 from __future__ import annotations
@@ -32,7 +40,7 @@ from binascii import crc32
 from dataclasses import dataclass, field
 
 MEM_TYPE_EEPROM, MEM_TYPE_1W, MEM_TYPE_LED, MEM_TYPE_TRAJ = 0x00, 0x01, 0x10, 0x12
-MEM_TYPE_LED_TIMING, MEM_TYPE_DECK, MEM_TYPE_DECKCTRL = 0x17, 0x19, 0x21
+MEM_TYPE_LH, MEM_TYPE_LED_TIMING, MEM_TYPE_DECK, MEM_TYPE_DECKCTRL = 0x14, 0x17, 0x19, 0x21
 EEPROM_BYTES = 8192  # 24AA64 on the Crazyflie 2.x
 OW_BYTES = 112  # a deck's 1-wire EEPROM (cflib's OWElement.erase writes this many)
 DECKCTRL_BYTES = 2048  # a DeckCtrl deck's configuration page (deck_backend_deckctrl.c)
@@ -40,6 +48,11 @@ DECKCTRL_DECKS = ("bcColorLedBot", "bcColorLedTop")  # decks found through DeckC
 LED_COUNT = 12
 LED_TIMING_BYTES = 4 * 64
 TRAJECTORY_BYTES = 4096
+LH_BASE_STATIONS = 4  # CONFIG_DECK_LIGHTHOUSE_MAX_N_BS's default (the firmware's Kconfig)
+LH_PAGE_BYTES, LH_CALIB_ADDRESS = 0x100, 0x1000
+LH_GEO_BYTES = 52  # sizeof(baseStationGeometry_t): 12 floats and a bool, padded to 4
+LH_GEO_VALID = 48  # offset of its valid byte
+LH_CALIB_BYTES = 64  # sizeof(lighthouseCalibration_t): 14 floats, a uint32 uid and a bool, padded to 4
 DECK_INFO_VERSION = 3
 DECK_INFO_ENTRY_BYTES = 0x20
 DECK_INFO_ENTRIES = 8
@@ -100,6 +113,63 @@ class DeckMemory(Memory):
         return cmd <= addr and addr + len(chunk) <= cmd + DECK_INFO_ENTRIES * 0x20 and super().write(addr, chunk)
 
 
+@dataclass
+class LighthouseMemory(Memory):
+    """The base stations' geometry and calibration, one struct per base station, in the firmware's pages.
+
+    ``data`` holds the geometries, then the calibrations, packed: :meth:`struct_bytes` reads one.
+    """
+
+    @staticmethod
+    def _struct_start(base_station: int, calibration: bool) -> tuple[int, int]:
+        """(offset in ``data``, size) of one base station's struct."""
+        size = LH_CALIB_BYTES if calibration else LH_GEO_BYTES
+        return (LH_BASE_STATIONS * LH_GEO_BYTES if calibration else 0) + base_station * size, size
+
+    def _span(self, addr: int, n: int) -> tuple[int, int, bool] | None:
+        """(start of the struct in ``data``, offset in it, is a geometry) of ``n`` bytes at ``addr``;
+        None where the firmware refuses them."""
+        calib = addr >= LH_CALIB_ADDRESS
+        index, in_page = divmod(addr - LH_CALIB_ADDRESS if calib else addr, LH_PAGE_BYTES)
+        start, size = self._struct_start(index, calib)
+        if addr < 0 or index >= LH_BASE_STATIONS or in_page + n > size:
+            return None
+        return start, in_page, not calib
+
+    def read(self, addr: int, n: int) -> bytes | None:
+        span = self._span(addr, n)
+        return None if span is None else bytes(self.data[span[0] + span[1] : span[0] + span[1] + n])
+
+    def write(self, addr: int, chunk: bytes) -> bool:
+        span = self._span(addr, len(chunk))
+        if span is None:
+            return False
+        start, offset, geometry = span
+        if geometry:  # a write is probably part of one; the one that ends with the valid byte sets it again
+            self.data[start + LH_GEO_VALID] = 0
+        self.data[start + offset : start + offset + len(chunk)] = chunk
+        return True
+
+    def struct_bytes(self, base_station: int, calibration: bool) -> bytes:
+        """One base station's geometry or calibration struct, as the firmware stores it."""
+        start, size = self._struct_start(base_station, calibration)
+        return bytes(self.data[start : start + size])
+
+    def set_struct(self, base_station: int, calibration: bool, raw: bytes) -> None:
+        """Set one base station's struct (from storage); ValueError if ``raw`` is not its size."""
+        start, size = self._struct_start(base_station, calibration)
+        if len(raw) != size:
+            raise ValueError(f"lighthouse {'calibration' if calibration else 'geometry'} {base_station}: "
+                             f"{len(raw)} bytes, not {size}")  # fmt: skip
+        self.data[start : start + size] = raw
+
+
+def lighthouse_memory() -> LighthouseMemory:
+    """Every base station's geometry and calibration invalid (zeros), as a Crazyflie with nothing stored starts."""
+    return LighthouseMemory(MEM_TYPE_LH, bytearray(LH_BASE_STATIONS * (LH_GEO_BYTES + LH_CALIB_BYTES)),
+                            size=LH_CALIB_ADDRESS + LH_BASE_STATIONS * LH_CALIB_BYTES)  # fmt: skip
+
+
 def eeprom_image(channel: int = 80, speed: int = 2, pitch_trim: float = 0.0, roll_trim: float = 0.0,
                  address: int = 0xE7E7E7E7E7) -> bytearray:  # fmt: skip
     """The EEPROM with a version-1 configuration block and its checksum, the rest erased (0xFF)."""
@@ -157,7 +227,7 @@ def memory_of(memories: list[Memory], type_id: int) -> Memory:
 
 def build_memories(decks: tuple[str, ...], eeprom: bytearray | None = None) -> list[Memory]:
     """The memory list in the firmware's order: EEPROM, the decks' 1-wire then DeckCtrl memories, LED ring,
-    trajectories, decks."""
+    lighthouse, trajectories, decks."""
     mems = [Memory(MEM_TYPE_EEPROM, eeprom if eeprom is not None else eeprom_image())]
     for k, deck in enumerate(d for d in decks if d not in DECKCTRL_DECKS):
         vid, pid = DECK_IDS[deck]
@@ -169,6 +239,8 @@ def build_memories(decks: tuple[str, ...], eeprom: bytearray | None = None) -> l
     if "bcLedRing" in decks:
         mems.append(Memory(MEM_TYPE_LED, bytearray(2 * LED_COUNT)))
         mems.append(Memory(MEM_TYPE_LED_TIMING, bytearray(LED_TIMING_BYTES)))
+    if "bcLighthouse4" in decks:
+        mems.append(lighthouse_memory())
     mems.append(Memory(MEM_TYPE_TRAJ, bytearray(TRAJECTORY_BYTES)))
     mems.append(deck_memory(decks))
     return mems

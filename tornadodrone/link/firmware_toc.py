@@ -93,6 +93,8 @@ LOG_TOC: list[LogVar] = [
     *_logs("range", LOG_UINT16, "front back left right up"),  # mm, multiranger deck (multiranger.c)
     *_logs("controller", LOG_FLOAT, "cmd_thrust cmd_roll cmd_pitch cmd_yaw roll pitch yaw rollRate pitchRate yawRate"),
     *_logs("activeMarker", LOG_UINT8, "btSns i2cOk"),
+    LogVar("lighthouse", "status", LOG_UINT8),  # lighthouse_core.c: 0 no base station received
+    *_logs("lighthouse", LOG_UINT16, "bsAvailable bsReceive bsActive bsCalUd bsCalCon"),  # bitmaps by channel
     *[v for side in ("Bot", "Top") for v in (*_logs(f"colorLed{side}", LOG_UINT8, "deckTemp throttlePct"),
                                              *_logs(f"colorLed{side}", LOG_UINT16, "ledCurR ledCurG ledCurB ledCurW"))],
 ]
@@ -148,6 +150,8 @@ PARAM_TOC: list[ParamDef] = [
     *[p for side in ("Bot", "Top") for p in (ParamDef(f"colorLed{side}", "wrgb8888", P_UINT32, 0),
                                              ParamDef(f"colorLed{side}", "brightCorr", P_UINT8, 1))],
     *[ParamDef("deckTest", d, P_UINT8, 0, readonly=True) for d in COLOR_LED_DECKS],
+    *_params("lighthouse", P_UINT8, "method=1 bsCalibReset=0 systemType=2"),  # lighthouse_core.c
+    *_params("lighthouse", P_FLOAT, "sweepStd=0.0004 sweepStd2=0.001"),  # lighthouse_position_est.c
     ParamDef("cpu", "flash", P_UINT16, 1024, readonly=True),
     *_params("cpu", P_UINT32, "id0=84 id1=79 id2=82", readonly=True),
     *_params("firmware", P_UINT32, "revision0=0 revision1=0", readonly=True),
