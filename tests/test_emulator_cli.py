@@ -97,7 +97,7 @@ def test_emulate_deck_adds_a_deck_to_the_profiles():
     try:
         ready: list[str] = []
         uri = _ready(proc, ready)
-        assert "decks bcFlow2, bcMultiranger, bcLedRing, bcColorLedTop, bcColorLedBot;" in ready[0]
+        assert "decks bcFlow2, bcMultiranger, bcLedRing, bcColorLedTop, bcLighthouse4, bcColorLedBot;" in ready[0]
         cflib.crtp.init_drivers()
         with SyncCrazyflie(uri, cf=Crazyflie()) as scf:
             present = [scf.cf.param.get_value(f"deck.{d}") for d in ("bcFlow2", "bcColorLedBot", "bcLedRing", "bcAI")]

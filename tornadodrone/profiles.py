@@ -786,7 +786,7 @@ class EmulateConfig(_Strict):
         "crazyflie-pid", description="onboard controller: crazyflie-pid (the firmware's PID cascade) or dsl"
     )
     decks: tuple[ShortText, ...] = Field(
-        ("bcFlow2", "bcMultiranger", "bcLedRing", "bcColorLedTop"),
+        ("bcFlow2", "bcMultiranger", "bcLedRing", "bcColorLedTop", "bcLighthouse4"),
         description="deck drivers reported present (deck.<name> = 1): by default those bitcraze's examples look for",
     )
     pad: bool = Field(

@@ -12,8 +12,9 @@ emulate:
   drone_start_m: [-0.8, 0.0]   # rests here on the floor before take-off
   controller: crazyflie-pid    # the firmware's PID cascade at its 1 kHz tick (or dsl: gym-pybullet-drones' PID)
   pad: false                   # the scenario's pad is a 2 cm tile at rest (true: its 0.5 m cube, moving)
-  decks: [bcFlow2, bcMultiranger, bcLedRing, bcColorLedTop]   # reported present: the decks bitcraze's
-                               # examples look for (flow, multi-ranger, LED ring, colour LED); --deck adds more
+  decks: [bcFlow2, bcMultiranger, bcLedRing, bcColorLedTop, bcLighthouse4]   # reported present: the decks
+                               # bitcraze's examples look for (flow, multi-ranger, LED ring, colour LED,
+                               # lighthouse); --deck adds more
   auto_arm: true               # armed at power-on like a Crazyflie 2.x; false: arm through cflib
   arena_m: [10.0, 10.0, 5.0]   # setpoints beyond +-x, +-y or above z [m] are clipped, with a console line
   status_period_s: 1.0
