@@ -72,9 +72,12 @@ def test_the_eeprom_holds_the_factory_radio_configuration_and_survives_a_restart
         assert emu.world.params.ctrl.cf.rate_kp_rp == 200.0  # and the controller flies it
 
 
-def test_a_corrupt_state_file_is_refused_naming_it(tmp_path):
+@pytest.mark.parametrize("text", ['{"eeprom": "zz"}',
+                                  json.dumps({"eeprom": fm.eeprom_image().hex(), "stored_params": {},
+                                              "lighthouse": {"geo": {"0": "00ff"}}})])  # fmt: skip
+def test_a_corrupt_state_file_is_refused_naming_it(tmp_path, text):
     state = tmp_path / "cf.json"
-    state.write_text('{"eeprom": "zz"}')
+    state.write_text(text)
     with pytest.raises(ValueError, match="cf.json: not an emulator state file"):
         _emulator(state)
 
