@@ -680,6 +680,7 @@ def test_fly_to_an_unknown_host_is_exit_3(tmp_path):
     ({"mocap_stale_s": "0.005"}, "frame period"),  # 100 Hz mocap: stale between any two frames
     ({"mocap": "{type: sim, noise_m: 0.001, rate_hz: 0}"}, "rate_hz"),
     ({"mocap": "{type: laser}"}, "mocap.type"),
+    ({"mocap": "{type: sim, drone_body: cf, pad_body: cf}"}, "both name 'cf'"),  # the drone would chase itself
     ({"scenario": "no-such-scenario"}, "no-such-scenario"),
     ({"scenario": "all"}, "scenario"),
     ({"scenario": "''"}, "scenario"),

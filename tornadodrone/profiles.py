@@ -681,6 +681,13 @@ class MocapConfig(_Strict):
     noise_m: float = Field(0.001, ge=0, le=1, description="dry runs: sigma of position noise on the emulated poses")
     rate_hz: float = Field(100.0, gt=0, le=MAX_RATE_HZ, description="mocap frame rate (Hz)")
 
+    @model_validator(mode="after")
+    def _two_bodies(self) -> MocapConfig:
+        if self.drone_body == self.pad_body:  # the drone would take itself for the pad and land where it is
+            raise ValueError(f"drone_body and pad_body both name {self.drone_body!r}: the drone and the pad are "
+                             "two rigid bodies")  # fmt: skip
+        return self
+
 
 Volts = Annotated[float, Field(ge=0, le=5, description="LiPo cell voltage, 0-5 V")]
 
