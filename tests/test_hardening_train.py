@@ -145,6 +145,15 @@ def _edit_state(path: Path, **changes) -> None:
     path.write_text(json.dumps({**json.loads(path.read_text()), **changes}))
 
 
+def _drop_optimizer_metadata(path: Path, key: str) -> None:
+    from safetensors import safe_open
+    from safetensors.torch import save_file
+
+    with safe_open(str(path), "pt") as f:
+        meta, tensors = f.metadata(), {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    save_file(tensors, str(path), metadata={k: v for k, v in meta.items() if k != key})
+
+
 def _edit_replay(path: Path, **changes) -> None:
     with np.load(path) as data:
         arrays = {k: data[k] for k in data.files}
@@ -155,7 +164,8 @@ def _edit_replay(path: Path, **changes) -> None:
     "name, damage",
     [
         ("weights.safetensors", lambda p: p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2])),
-        ("optim.pt", lambda p: p.write_bytes(b"garbage")),
+        ("optim.safetensors", lambda p: p.write_bytes(b"garbage")),
+        ("optim.safetensors", lambda p: _drop_optimizer_metadata(p, "critic.param_groups")),
         ("replay.npz", lambda p: p.write_bytes(p.read_bytes()[:100])),
         ("state.json", lambda p: p.write_text('{"num_timesteps": -1}')),
         ("state.json", lambda p: p.unlink()),
@@ -170,6 +180,14 @@ def test_corrupt_checkpoint_is_one_line_naming_the_file(run, name, damage):
     damage(run / "checkpoint" / name)
     line = error_line(invoke("train", "--resume", run, "--steps", "384"))
     assert str(run / "checkpoint" / name) in line
+
+
+def test_a_checkpoint_with_a_pickled_optimizer_is_refused_not_unpickled(run):
+    ckpt = run / "checkpoint"
+    (ckpt / "optim.safetensors").unlink()
+    (ckpt / "optim.pt").write_bytes(b"\x80\x04K*.")  # a pickle: never read
+    line = error_line(invoke("train", "--resume", run, "--steps", "384"))
+    assert str(ckpt) in line and "optim.pt" in line and "train the run again" in line
 
 
 def test_resume_without_profile_yaml_is_one_line(run):
@@ -197,3 +215,25 @@ def test_a_network_too_big_for_this_machine_is_refused_before_any_folder(tmp_pat
     assert not (tmp_path / "run").exists()
     small = parse_profile(TINY)
     assert train_memory_bytes(small) < 50 * 2**20  # the tiny run: a few MiB
+
+
+def test_a_checkpoint_gives_back_the_optimizers_exactly_without_pickle(tmp_path):
+    import torch
+    from stable_baselines3 import TD3
+
+    from tornadodrone.policy.checkpoint import load_checkpoint, save_checkpoint
+
+    model = TD3("MlpPolicy", "Pendulum-v1", learning_starts=16, train_freq=4, seed=0, policy_kwargs={"net_arch": [8]})
+    model.learn(64)
+    save_checkpoint(model, tmp_path / "checkpoint", {"wall_s": 1.0})
+    assert sorted(p.name for p in (tmp_path / "checkpoint").iterdir()) == [
+        "optim.safetensors", "replay.npz", "state.json", "weights.safetensors"]  # fmt: skip
+    fresh = TD3("MlpPolicy", "Pendulum-v1", learning_starts=16, train_freq=4, seed=1, policy_kwargs={"net_arch": [8]})
+    load_checkpoint(fresh, tmp_path / "checkpoint")
+    for name in ("actor", "critic"):
+        saved, back = getattr(model, name).optimizer.state_dict(), getattr(fresh, name).optimizer.state_dict()
+        assert back["state"].keys() == saved["state"].keys() and len(saved["state"]) > 0
+        for index, entry in saved["state"].items():
+            for field, value in entry.items():
+                assert torch.equal(back["state"][index][field], value), (name, index, field)
+        assert json.loads(json.dumps(back["param_groups"])) == json.loads(json.dumps(saved["param_groups"]))

@@ -601,7 +601,7 @@ def test_resume_on_something_that_is_not_a_training_run(tmp_path, run_copy, what
         target = run_copy
     elif what == "garbage_checkpoint":
         (target / "checkpoint").mkdir(parents=True)
-        for name in ("state.json", "weights.safetensors", "optim.pt", "replay.npz"):
+        for name in ("state.json", "weights.safetensors", "optim.safetensors", "replay.npz"):
             (target / "checkpoint" / name).write_bytes(os.urandom(64))
         (target / "train.json").write_text("{}")
     elif what == "train_json_only":

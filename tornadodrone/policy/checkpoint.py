@@ -1,12 +1,13 @@
-"""Resumable TD3 checkpoints without pickle-that-runs-code.
+"""Resumable TD3 checkpoints, without pickle.
 
 A checkpoint folder holds ``weights.safetensors`` (actor, critics and their targets),
-``optim.pt`` (optimizer state, read back with ``torch.load(weights_only=True)``, which only
-rebuilds tensors and plain containers), ``replay.npz`` (the replay buffer's filled part) and
-``state.json`` (step counters, wall time, best evaluation). It is written to a temporary folder
-and renamed, so a run killed mid-write leaves the previous checkpoint intact: either
-``checkpoint/`` or, killed between the two renames, ``checkpoint.old/``, which
-:func:`restore_checkpoint` falls back to.
+``optim.safetensors`` (the two Adam optimizers: their per-parameter tensors, named
+``<actor|critic>.<param index>.<field>``, and as JSON metadata their param groups and any
+non-tensor per-parameter values), ``replay.npz`` (the replay buffer's filled part, read with
+``allow_pickle=False``) and ``state.json`` (step counters, wall time, best evaluation). It is
+written to a temporary folder and renamed, so a run killed mid-write leaves the previous
+checkpoint intact: either ``checkpoint/`` or, killed between the two renames,
+``checkpoint.old/``, which :func:`find_checkpoint` falls back to.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import torch
+from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 from stable_baselines3 import TD3
 
@@ -26,7 +28,8 @@ from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError, writing
 
 _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-_FILES = ("weights.safetensors", "optim.pt", "replay.npz", "state.json")
+_FILES = ("weights.safetensors", "optim.safetensors", "replay.npz", "state.json")
+_OPTIMIZERS = ("actor", "critic")
 
 
 class CheckpointError(BadInputError):
@@ -55,10 +58,9 @@ def _save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
     tmp.mkdir(parents=True)
     weights = {k: v.detach().contiguous().clone() for k, v in model.policy.state_dict().items()}
     save_file(weights, str(tmp / "weights.safetensors"))
-    torch.save(
-        {"actor": model.actor.optimizer.state_dict(), "critic": model.critic.optimizer.state_dict()},
-        tmp / "optim.pt",
-    )
+    tensors, meta = _flatten_optimizers({"actor": model.actor.optimizer.state_dict(),
+                                         "critic": model.critic.optimizer.state_dict()})  # fmt: skip
+    save_file(tensors, str(tmp / "optim.safetensors"), metadata=meta)
     buf = model.replay_buffer
     size = buf.buffer_size if buf.full else buf.pos
     np.savez(tmp / "replay.npz", pos=buf.pos, full=buf.full, **{f: getattr(buf, f)[:size] for f in _BUFFER_FIELDS})
@@ -72,13 +74,53 @@ def _save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
+def _flatten_optimizers(states: dict[str, dict]) -> tuple[dict[str, torch.Tensor], dict[str, str]]:
+    """Optimizer ``state_dict()``s as safetensors tensors and string metadata (JSON)."""
+    tensors: dict[str, torch.Tensor] = {}
+    meta: dict[str, str] = {}
+    for name, sd in states.items():
+        scalars = {}
+        for index, entry in sd["state"].items():
+            for field, value in entry.items():
+                if isinstance(value, torch.Tensor):
+                    tensors[f"{name}.{index}.{field}"] = value.detach().contiguous().clone()
+                else:
+                    scalars[f"{index}.{field}"] = value
+        meta[f"{name}.param_groups"] = json.dumps(sd["param_groups"])
+        meta[f"{name}.scalars"] = json.dumps(scalars)
+    return tensors, meta
+
+
+def _read_optimizers(path: Path) -> dict[str, dict]:
+    """The optimizer ``state_dict()``s :func:`_flatten_optimizers` wrote to ``path``; ValueError if malformed."""
+    with safe_open(str(path), "pt") as f:
+        meta = f.metadata() or {}
+        tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 - safe_open has keys(), not iteration
+    out: dict[str, dict] = {}
+    for name in _OPTIMIZERS:
+        if f"{name}.param_groups" not in meta or f"{name}.scalars" not in meta:
+            raise ValueError(f"no {name} optimizer state")
+        groups, scalars = jsonfile.loads(meta[f"{name}.param_groups"]), jsonfile.loads(meta[f"{name}.scalars"])
+        if not (isinstance(groups, list) and all(isinstance(g, dict) for g in groups) and isinstance(scalars, dict)):
+            raise ValueError(f"{name} optimizer metadata is not param groups and values")
+        state: dict[int, dict[str, Any]] = {}
+        entries = [(k.split(".", 2)[1:], t) for k, t in tensors.items() if k.startswith(f"{name}.")]
+        entries += [(k.split(".", 1), v) for k, v in scalars.items()]
+        for key, value in entries:
+            if len(key) != 2 or not key[0].isdigit():
+                raise ValueError(f"{name} optimizer entry {'.'.join(key)!r} is not <param index>.<field>")
+            state.setdefault(int(key[0]), {})[key[1]] = value
+        out[name] = {"state": state, "param_groups": groups}
+    return out
+
+
 def _read_file(path: Path, reader):
     """``reader(path)``, with any failure (a missing, truncated or foreign file) as a CheckpointError naming it."""
     if not path.is_file():  # a pipe or a device in its place would block the read
         raise CheckpointError(f"{path}: {'not a regular file' if path.exists() else 'missing from the checkpoint'}")
     try:
         return reader(path)
-    except Exception as exc:  # noqa: BLE001 - torch, numpy, zipfile and safetensors each raise their own
+    except Exception as exc:  # noqa: BLE001 - numpy, zipfile, JSON and safetensors each raise their own
         first = str(exc).splitlines()[0][:100] if str(exc) else type(exc).__name__
         raise CheckpointError(f"{path}: corrupt checkpoint file ({first})") from None
 
@@ -117,9 +159,10 @@ def read_checkpoint(folder: Path) -> Checkpoint:
     """Read every file of the checkpoint in ``folder``; raise :class:`CheckpointError` naming a bad one."""
     folder = Path(folder)
     weights = _read_file(folder / "weights.safetensors", lambda p: load_file(str(p)))
-    optim = _read_file(folder / "optim.pt", lambda p: torch.load(p, weights_only=True))
-    if not isinstance(optim, dict) or not {"actor", "critic"} <= set(optim):
-        raise CheckpointError(f"{folder / 'optim.pt'}: corrupt checkpoint file (no actor/critic optimizer state)")
+    if (folder / "optim.pt").exists() and not (folder / "optim.safetensors").exists():
+        raise CheckpointError(f"{folder}: an older tornadodrone's checkpoint (optim.pt, a pickle); this version "
+                              "resumes from optim.safetensors only: train the run again")  # fmt: skip
+    optim = _read_file(folder / "optim.safetensors", _read_optimizers)
     replay = _read_file(folder / "replay.npz", _read_replay)
     state = _read_file(folder / "state.json", _read_state)
     return Checkpoint(folder, weights, optim, replay, state)
