@@ -35,6 +35,7 @@ from tornadodrone.profiles import (
     MAX_EPISODES,
     MAX_TRAIN_STEPS,
     SEED_MAX,
+    EmulateConfig,
     MocapType,
     Profile,
     ProfileError,
@@ -861,15 +862,16 @@ def emulate(
     vrpn: Annotated[bool, typer.Option(help="Publish drone and pad over VRPN (build/vrpn/vrpn_feeder).")] = False,
     state: Annotated[
         Path | None,
-        typer.Option(help="JSON file keeping the EEPROM (radio configuration) and stored params across restarts, "
-                     "as a power-cycled Crazyflie keeps them; created on the first change."),
+        typer.Option(help="JSON file keeping the EEPROM (radio configuration), the stored params and the stored "
+                     "lighthouse geometry and calibration across restarts, as a power-cycled Crazyflie keeps them; "
+                     "created on the first change."),
     ] = None,
     deck: Annotated[
         list[str] | None,
         typer.Option(metavar="<name>",
-                     help="A deck present besides the profile's (the default's: bcFlow2, bcMultiranger, bcLedRing, "
-                     "bcColorLedTop), by its firmware name: deck.NAME reads 1, with its params, logs and memories; "
-                     "repeatable, e.g. --deck bcLighthouse4 --deck bcColorLedBot."),
+                     help=f"A deck present besides the profile's (the default's: {', '.join(EmulateConfig().decks)}), "
+                     "by its firmware name: deck.NAME reads 1, with its params, logs and memories; "
+                     "repeatable, e.g. --deck bcAI --deck bcColorLedBot."),
     ] = None,
 ) -> None:
     """Serve an emulated Crazyflie that unmodified cflib programs fly (URI udp://HOST:PORT) until Ctrl-C.
