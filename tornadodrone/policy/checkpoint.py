@@ -28,7 +28,6 @@ from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError, writing
 
 _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-_FILES = ("weights.safetensors", "optim.safetensors", "replay.npz", "state.json")
 _OPTIMIZERS = ("actor", "critic")
 
 
