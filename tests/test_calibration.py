@@ -119,6 +119,28 @@ def test_calibrate_refuses_bad_input_in_one_line(tmp_path, args, says):
     assert r.exit_code == 2 and len(lines) == 1 and says in lines[0], r.output
 
 
+def test_calibrate_refuses_a_battery_that_is_not_in_volts(tmp_path):
+    log = fl.read_flight(CIRCLE)
+    path = tmp_path / "millivolts.csv"
+    log.assign(pwr_pm_vbat=log["pwr_pm_vbat"] * 1000.0).to_csv(path, index=False)
+    r = _invoke("calibrate", path, "--out", tmp_path / "o")
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.exit_code == 2 and len(lines) == 1 and "pwr_pm_vbat" in lines[0] and "volts" in lines[0], r.output
+    assert "Traceback" not in r.output and "RuntimeWarning" not in r.output
+
+
+def test_a_flight_logged_at_50_hz_loads_at_the_replays_rate(tmp_path, flights):
+    log = fl.read_flight(CIRCLE)
+    path = tmp_path / "circle_50hz.csv"
+    log.iloc[::2].to_csv(path, index=False)
+    (half,) = calib.load_flights([path])
+    assert np.allclose(np.diff(half.log["t"]), 1.0 / rp.LOG_HZ)
+    full = flights[0].metrics
+    assert half.metrics.takeoff_s == pytest.approx(full.takeoff_s, abs=0.03)
+    assert half.metrics.touchdown_offset_m == pytest.approx(full.touchdown_offset_m, abs=0.005)
+    assert half.metrics.duration_s == pytest.approx(full.duration_s, abs=0.03)
+
+
 def test_our_estimator_on_a_flights_own_sensors_lags_as_the_logged_estimate(flights):
     from tornadodrone.calibration.estimator import estimator_check, replay_estimator
 

@@ -369,6 +369,34 @@ def test_too_few_rows_and_time_going_back_are_bad_input(tmp_path):
     assert "row 300" in str(_raises_naming(path).value)
 
 
+def test_time_not_in_seconds_and_positions_not_in_metres_are_bad_input(tmp_path):
+    df, path = _small_csv(tmp_path, "ms.csv")
+    df.assign(t=df["t"] * 1000.0).to_csv(path, index=False)  # t in milliseconds
+    assert "t must be in seconds" in str(_raises_naming(path).value)
+    path = tmp_path / "mm.csv"
+    df.assign(pz=df["pz"] * 1000.0).to_csv(path, index=False)  # the mocap in millimetres
+    message = str(_raises_naming(path).value)
+    assert "column pz" in message and "metres" in message
+
+
+def test_a_log_at_another_rate_is_resampled_to_the_replays_rate_and_measures_the_same(synthetic):
+    df, m = synthetic
+    assert fl.on_uniform_grid(df, 0.01) is df  # at the rate already: as it is
+    half = df.iloc[::2].copy()  # 50 Hz
+    half["t"] -= half["t"].iloc[0]
+    half.loc[half.index[1::2], ["qx", "qy", "qz", "qw"]] *= -1.0  # q and -q on alternate rows: one attitude
+    again = fl.on_uniform_grid(half, 0.01, "half")
+    assert list(again.columns) == list(COLUMNS)
+    assert np.allclose(np.diff(again["t"]), 0.01) and len(again) == pytest.approx(len(df), abs=2)
+    assert np.allclose(np.abs(again["qw"]), 1.0)  # not a blend of q and -q through zero
+    m2 = flight_metrics(again, "half")
+    assert m2.takeoff_s == pytest.approx(m.takeoff_s, abs=0.02)
+    assert m2.touchdown_offset_m == pytest.approx(m.touchdown_offset_m, abs=0.002)
+    assert m2.track_xy_mean_m == pytest.approx(m.track_xy_mean_m, rel=0.05)
+    with pytest.raises(BadInputError, match="short: 21 rows at 100 Hz"):
+        fl.on_uniform_grid(half.iloc[:3].assign(t=[0.0, 0.1, 0.2]), 0.01, "short")
+
+
 def test_an_empty_file_and_a_wrong_suffix_are_bad_input(tmp_path):
     empty = tmp_path / "empty.csv"
     empty.write_text("")

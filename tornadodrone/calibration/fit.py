@@ -67,6 +67,7 @@ FIGURES: tuple[tuple[str, str, float, str], ...] = (
     ("bounce_m", "bounce", 100.0, "cm"),
 )
 FLIGHT_PERIOD_S = 0.01  # the flight loop's period (100 Hz)
+MAX_BATTERY_V = 5.0  # a one-cell LiPo charges to 4.2 V (4.35 V a high-voltage cell); more is not volts
 FIXED = {"onboard_estimator": True, "acc_noise_mps2": onboard.PROC_NOISE_ACC_XY}
 FIT_TARGETS = ("est_lag_s", "jitter_xy_m", "touchdown_offset_m", "rest_offset_m")
 SEARCH_GRID: dict[str, tuple[float, ...]] = {
@@ -90,7 +91,10 @@ def load_flights(paths: Sequence[Path]) -> list[Flight]:
     """Flights from files and folders (every ``*.csv`` and ``*.csv.gz`` inside); refuses none found.
 
     A flight whose drone never climbed cannot be replayed against its setpoints and is left out;
-    a flight whose onboard log was lost is cut where it was lost.
+    a flight whose onboard log was lost is cut where it was lost. A log at another rate than the
+    replay's :data:`~tornadodrone.calibration.replay.LOG_HZ` is resampled to it
+    (:func:`~tornadodrone.calibration.flightlog.on_uniform_grid`); one whose battery before take-off
+    is not a voltage is refused.
     """
     files: list[Path] = []
     for p in map(Path, paths):
@@ -103,11 +107,16 @@ def load_flights(paths: Sequence[Path]) -> list[Flight]:
             files.append(p)
     flights = []
     for f in files:
-        log = fl.read_flight(f)
+        log = fl.on_uniform_grid(fl.read_flight(f), 1.0 / rp.LOG_HZ, str(f))
         try:
-            rp.find_start(log)
+            start = rp.find_start(log)
         except ValueError as exc:
             raise BadInputError(f"{f}: {exc}") from None
+        before = log["pwr_pm_vbat"].to_numpy()[: max(1, start.k0)]  # the replay's battery starts from these
+        off = np.flatnonzero((before < 0.0) | (before > MAX_BATTERY_V))
+        if len(off):
+            raise BadInputError(f"{f}: pwr_pm_vbat reads {before[off[0]]:.4g} at row {off[0]}, before take-off; "
+                                f"the battery is in volts (a one-cell LiPo, at most {MAX_BATTERY_V} V)")  # fmt: skip
         m = fl.flight_metrics(log, f.name)
         if m.did_not_climb:
             continue

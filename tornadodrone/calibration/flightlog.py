@@ -91,6 +91,8 @@ REST_WINDOW_S = 1.0  # rest pose: median over the last this-long of the log [s]
 TOUCHDOWN_BAND_M = 0.01  # touchdown: first sample of the descent with pz <= rest z + this [m]
 TOUCHDOWN_VZ_WINDOW_S = 0.1  # touchdown speed: most negative vz over this long up to touchdown [s]
 LOST_MIN_S = 0.5  # an onboard log that turns into a straight line for this long with motors on was lost [s]
+MAX_POSITION_M = 100.0  # a mocap position beyond this [m] is in other units (mm), not a flight arena's
+SAMPLE_PERIOD_S = (1e-4, 0.1)  # the median spacing of t [s]: 10 kHz to 10 Hz; outside it t is not in seconds
 
 
 def _one_line(exc: BaseException) -> str:
@@ -126,7 +128,43 @@ def _check_frame(df: pd.DataFrame, where: str) -> pd.DataFrame:
     if (dt <= 0).any():
         row = int(np.flatnonzero(dt <= 0)[0]) + 1
         raise BadInputError(f"{where}: time t does not increase at row {row}")
+    period = float(np.median(dt))
+    if not SAMPLE_PERIOD_S[0] <= period <= SAMPLE_PERIOD_S[1]:
+        raise BadInputError(f"{where}: t advances {period:.4g} per row (median); t must be in seconds, "
+                            f"sampled at 10 Hz to 10 kHz")  # fmt: skip
+    for c in ("px", "py", "pz"):
+        far = np.abs(out[c].to_numpy()) > MAX_POSITION_M
+        if far.any():  # the onboard columns may run off in a lost log's fill; the mocap's may not
+            row = int(np.flatnonzero(far)[0])
+            raise BadInputError(f"{where}: column {c} reads {out[c].iloc[row]:.4g} at row {row}; positions are "
+                                f"in metres (within {MAX_POSITION_M:.0f} m)")  # fmt: skip
     return out
+
+
+def on_uniform_grid(df: pd.DataFrame, dt_s: float, where: str = "log") -> pd.DataFrame:
+    """``df`` (a checked log, ``t`` from 0) resampled to one row every ``dt_s`` [s], or ``df`` itself when its
+    median spacing is already within 2 % of ``dt_s``.
+
+    A replay flies one log row per world step of ``dt_s``, so a log at another rate would fly its setpoints
+    too fast or too slow. The required :data:`COLUMNS` are interpolated linearly, the quaternion along the
+    shorter way (its sign made continuous first, since ``q`` and ``-q`` are one attitude) and renormalised;
+    other columns are dropped. Isolated gaps in a log at the right rate (a lost sample) are left as they are.
+    """
+    t = df["t"].to_numpy()
+    if abs(float(np.median(np.diff(t))) - dt_s) <= 0.02 * dt_s:
+        return df
+    grid = np.arange(0.0, t[-1] + 0.5 * dt_s, dt_s)
+    if len(grid) < MIN_ROWS:
+        raise BadInputError(f"{where}: {len(grid)} rows at {1 / dt_s:.0f} Hz, a flight log needs at least {MIN_ROWS}")
+    quat_cols = ["qx", "qy", "qz", "qw"]
+    q = df[quat_cols].to_numpy()
+    turned = np.logical_xor.accumulate(np.concatenate([[False], np.sum(q[1:] * q[:-1], axis=1) < 0]))
+    q = np.where(turned[:, None], -q, q)
+    out = pd.DataFrame({c: np.interp(grid, t, df[c].to_numpy()) for c in COLUMNS if c not in ("t", *quat_cols)})
+    q = np.stack([np.interp(grid, t, q[:, j]) for j in range(4)], axis=1)
+    out[quat_cols] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    out.insert(0, "t", grid)
+    return out[list(COLUMNS)]
 
 
 def log_frame(

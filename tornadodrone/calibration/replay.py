@@ -84,7 +84,8 @@ def replay(
     """Fly every log's setpoints ``repeats`` times; returns the simulated logs, flight-major.
 
     Args:
-        logs: real flights in the NanoBench layout at :data:`LOG_HZ` (``flightlog.read_flight``).
+        logs: real flights in the NanoBench layout at :data:`LOG_HZ` (``fit.load_flights`` reads and
+            resamples them; one row flies per world step).
         realism: the drone to fly them with.
         repeats: simulated drones per flight, each with its own episode seed.
         seed: seeds the episode seeds.
