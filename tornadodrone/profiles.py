@@ -689,7 +689,8 @@ class MocapConfig(_Strict):
         return self
 
 
-Volts = Annotated[float, Field(ge=0, le=5, description="LiPo cell voltage, 0-5 V")]
+MAX_CELL_V = 5.0  # a one-cell LiPo charges to 4.2 V (4.35 V a high-voltage cell); more is not volts
+Volts = Annotated[float, Field(ge=0, le=MAX_CELL_V, description="LiPo cell voltage, 0-5 V")]
 
 
 class SafetyConfig(_Strict):

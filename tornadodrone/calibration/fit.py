@@ -47,7 +47,7 @@ from tornadodrone.calibration import replay as rp
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env import onboard
 from tornadodrone.errors import BadInputError
-from tornadodrone.profiles import RealismConfig
+from tornadodrone.profiles import MAX_CELL_V, RealismConfig
 
 # (FlightMetrics field, what it is, unit scale for printing, unit)
 FIGURES: tuple[tuple[str, str, float, str], ...] = (
@@ -67,7 +67,6 @@ FIGURES: tuple[tuple[str, str, float, str], ...] = (
     ("bounce_m", "bounce", 100.0, "cm"),
 )
 FLIGHT_PERIOD_S = 0.01  # the flight loop's period (100 Hz)
-MAX_BATTERY_V = 5.0  # a one-cell LiPo charges to 4.2 V (4.35 V a high-voltage cell); more is not volts
 FIXED = {"onboard_estimator": True, "acc_noise_mps2": onboard.PROC_NOISE_ACC_XY}
 FIT_TARGETS = ("est_lag_s", "jitter_xy_m", "touchdown_offset_m", "rest_offset_m")
 SEARCH_GRID: dict[str, tuple[float, ...]] = {
@@ -113,10 +112,10 @@ def load_flights(paths: Sequence[Path]) -> list[Flight]:
         except ValueError as exc:
             raise BadInputError(f"{f}: {exc}") from None
         before = log["pwr_pm_vbat"].to_numpy()[: max(1, start.k0)]  # the replay's battery starts from these
-        off = np.flatnonzero((before < 0.0) | (before > MAX_BATTERY_V))
+        off = np.flatnonzero((before < 0.0) | (before > MAX_CELL_V))
         if len(off):
             raise BadInputError(f"{f}: pwr_pm_vbat reads {before[off[0]]:.4g} at row {off[0]}, before take-off; "
-                                f"the battery is in volts (a one-cell LiPo, at most {MAX_BATTERY_V} V)")  # fmt: skip
+                                f"the battery is in volts (a one-cell LiPo, at most {MAX_CELL_V} V)")  # fmt: skip
         m = fl.flight_metrics(log, f.name)
         if m.did_not_climb:
             continue

@@ -278,11 +278,11 @@ class CrazyflieEmulator:
         self.state_path = Path(state_path) if state_path is not None else None
         eeprom, stored, self.lighthouse_stored = self._load_state()
         self.memories = fm.build_memories(decks, eeprom)
-        for m in self.memories:  # at boot the firmware reads what it stored into the lighthouse memory
-            if isinstance(m, fm.LighthouseMemory):
-                for kind, structs in self.lighthouse_stored.items():
-                    for bs, raw in structs.items():
-                        m.set_struct(bs, kind == "calib", raw)
+        self.lighthouse_mem = next((m for m in self.memories if isinstance(m, fm.LighthouseMemory)), None)
+        if self.lighthouse_mem is not None:  # at boot the firmware reads what it stored into the lighthouse memory
+            for kind, structs in self.lighthouse_stored.items():
+                for bs, raw in structs.items():
+                    self.lighthouse_mem.set_struct(bs, kind == "calib", raw)
         self.traj_memory = fm.memory_of(self.memories, fm.MEM_TYPE_TRAJ).data
         self.eeprom = fm.memory_of(self.memories, fm.MEM_TYPE_EEPROM).data
         self.last_setpoint_s = 0.0
@@ -398,9 +398,10 @@ class CrazyflieEmulator:
             stored = {toc.param_index(*name.split(".", 1)): float(v) for name, v in raw["stored_params"].items()}
             for kind, size in (("geo", fm.LH_GEO_BYTES), ("calib", fm.LH_CALIB_BYTES)):
                 for bs, text in raw.get("lighthouse", {}).get(kind, {}).items():  # a state file may predate it
-                    if not 0 <= int(bs) < fm.LH_BASE_STATIONS or len(bytes.fromhex(text)) != size:
+                    struct_bytes = bytes.fromhex(text)
+                    if not 0 <= int(bs) < fm.LH_BASE_STATIONS or len(struct_bytes) != size:
                         raise ValueError(f"lighthouse {kind} {bs!r}: not a base station's {size} bytes")
-                    lighthouse[kind][int(bs)] = bytes.fromhex(text)
+                    lighthouse[kind][int(bs)] = struct_bytes
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"{path}: not an emulator state file ({type(exc).__name__}: {exc})") from None
         if len(eeprom) != fm.EEPROM_BYTES:
@@ -916,12 +917,11 @@ class CrazyflieEmulator:
         crtp_localization_service.c answers ``(LH_PERSIST_DATA, ok)``; base stations beyond the
         firmware's count are skipped, not failed.
         """
-        mem = next((m for m in self.memories if isinstance(m, fm.LighthouseMemory)), None)
-        if mem is not None:
+        if self.lighthouse_mem is not None:
             for bs in range(fm.LH_BASE_STATIONS):
                 for kind, mask in (("geo", geo_mask), ("calib", calib_mask)):
                     if mask >> bs & 1:
-                        self.lighthouse_stored[kind][bs] = mem.struct_bytes(bs, kind == "calib")
+                        self.lighthouse_stored[kind][bs] = self.lighthouse_mem.struct_bytes(bs, kind == "calib")
             self._save_state()
         self._send(crtp.LOCALIZATION, crtp.LOC_CH_GENERIC, bytes([crtp.LOC_LH_PERSIST_DATA, 1]))
 
