@@ -10,10 +10,10 @@ four strings (the URI, nothing else) with four emulators' URIs.
 
 Not run, with the reason:
 
-| example | why |
-|---|---|
-| lighthouse/upload_geos.py | needs the lighthouse memories (base-station geometry), not emulated |
-| lighthouse/multi_bs_geometry_estimation.py | needs lighthouse sweep angles from a lighthouse deck |
+- lighthouse/upload_geos.py leaves the link as soon as it has queued its writes (no callback, no
+  wait), so nothing reaches the drone, emulated or real; the same writes through cflib's
+  LighthouseConfigWriter are flown in test_emulator_memory.py.
+- lighthouse/multi_bs_geometry_estimation.py needs lighthouse sweep angles, not emulated.
 """
 
 import math
