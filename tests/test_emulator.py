@@ -17,7 +17,14 @@ from hypothesis import strategies as st
 from tornadodrone.link import crtp
 from tornadodrone.link import firmware_commander as fc
 from tornadodrone.link import firmware_toc as toc
-from tornadodrone.link.emulator import CUT_AFTER_S, EMULATOR_HZ, LEVEL_AFTER_S, NEWCOMER_WAIT_S, CrazyflieEmulator
+from tornadodrone.link.emulator import (
+    CUT_AFTER_S,
+    EMULATOR_HZ,
+    FLOOR_REST_Z_M,
+    LEVEL_AFTER_S,
+    NEWCOMER_WAIT_S,
+    CrazyflieEmulator,
+)
 from tornadodrone.profiles import load_profile, resolve_scenarios
 
 START = (-0.8, 0.0)
@@ -104,6 +111,18 @@ def test_non_finite_position_setpoints_are_rejected(value, axis):
     else:
         with pytest.raises(fc.NonFinite):
             fc.decode_generic(data, 36000)
+
+
+@pytest.mark.parametrize(("kind", "legacy", "fields"), [
+    (crtp.SETPOINT_VELOCITY_WORLD, crtp.SETPOINT_VELOCITY_WORLD_LEGACY, lambda r: (0.1, 0.0, 0.0, r)),
+    (crtp.SETPOINT_ZDISTANCE, crtp.SETPOINT_ZDISTANCE_LEGACY, lambda r: (0.0, 0.0, r, 0.5)),
+    (crtp.SETPOINT_HOVER, crtp.SETPOINT_HOVER_LEGACY, lambda r: (0.1, 0.0, r, 0.5)),
+])  # fmt: skip
+def test_a_positive_yaw_rate_turns_left_in_the_new_types_and_in_the_legacy_ones(kind, legacy, fields):
+    """cflib sends ``yawrate`` in types 8-10 and ``-yawrate`` in the legacy 1, 2, 5 (commander.py)."""
+    new = fc.decode_generic(struct.pack("<B4f", kind, *fields(30.0)), 36000)
+    old = fc.decode_generic(struct.pack("<B4f", legacy, *fields(-30.0)), 36000)
+    assert new.yawrate_rad_s == pytest.approx(math.radians(30.0)) == old.yawrate_rad_s
 
 
 def test_quaternion_decompression_recovers_cflib_compression():
@@ -457,6 +476,41 @@ def test_velocity_and_hover_setpoints_move_the_drone(emu, scf):
         if emu.wait_for(lambda e: e.world.pos[0, 2] > 0.8, 0.02):
             break
     assert emu.world.pos[0, 2] > 0.8 and abs(emu.world.pos[0, 0] - x0) < 0.1
+    cmd.send_stop_setpoint()
+    assert emu.wait_for(lambda e: not e.motors, 1)
+
+
+@pytest.mark.slow
+def test_motion_commanders_turn_left_turns_the_drone_counter_clockwise(emu, scf):
+    """MotionCommander.start_turn_left sends a positive yaw rate in hover setpoints (type 10 here)."""
+    from cflib.positioning.motion_commander import MotionCommander
+
+    scf.cf.supervisor.send_arming_request(True)
+    assert emu.wait_for(lambda e: e.armed, 2)
+    with MotionCommander(scf, default_height=0.4) as mc:
+        assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 6)
+        mc.start_turn_left(60.0)
+        assert emu.wait_for(lambda e: e.world.rpy[0, 2] > math.radians(30.0), 6), emu.world.rpy[0]
+        mc.start_turn_right(60.0)
+        assert emu.wait_for(lambda e: e.world.rpy[0, 2] < 0.0, 6), emu.world.rpy[0]
+        mc.stop()
+    assert emu.wait_for(lambda e: not e.motors, 6)
+
+
+@pytest.mark.slow
+def test_rpyt_thrust_below_hover_spins_the_motors_on_the_floor_and_above_it_climbs(emu, scf):
+    """What bitcraze's ramp.py and multiramp.py send: thrust 20000-25000 does not lift a Crazyflie."""
+    cmd = scf.cf.commander
+    cmd.send_setpoint(0.0, 0.0, 0.0, 0)  # unlocks the thrust lock, as those programs do first
+    for k in range(1, 101):  # about 1 s of setpoints at 100 Hz
+        cmd.send_setpoint(0.0, 0.0, 0.0, 20000 + 50 * k)
+        assert emu.wait_for(lambda e, k=k: e.setpoints_received >= k, 2)
+        assert emu.motors and emu.world.pos[0, 2] <= FLOOR_REST_Z_M + 0.005, (k, emu.world.pos[0])
+    for _ in range(300):
+        cmd.send_setpoint(0.0, 0.0, 0.0, 45000)  # above posCtlPid.thrustBase: up
+        if emu.wait_for(lambda e: e.world.pos[0, 2] > 0.2, 0.02):
+            break
+    assert emu.world.pos[0, 2] > 0.2
     cmd.send_stop_setpoint()
     assert emu.wait_for(lambda e: not e.motors, 1)
 

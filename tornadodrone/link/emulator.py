@@ -1163,8 +1163,13 @@ class CrazyflieEmulator:
         self.target = w.pos[0].copy()
 
     def _resting_on_floor(self) -> bool:
+        """On the floor, still and level, with no lift: the motors off, or an attitude setpoint's thrust
+        below the hover thrust (``posCtlPid.thrustBase``). The firmware sends that thrust to the motors,
+        which cannot lift the drone; the world's position controller, flying our floor target, would
+        hover it in ground effect instead."""
         w = self.world
-        return (not self.motors and w.pos[0, 2] <= FLOOR_REST_Z_M + 0.005 and float(np.linalg.norm(w.vel[0])) < 0.05
+        no_lift = not self.motors or (self.mode == "attitude" and self.command_acc[2] < 0.0)
+        return (no_lift and w.pos[0, 2] <= FLOOR_REST_Z_M + 0.005 and float(np.linalg.norm(w.vel[0])) < 0.05
                 and float(w.tilt_rad[0]) < 0.05)  # fmt: skip
 
     def _step_world(self) -> None:

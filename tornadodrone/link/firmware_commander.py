@@ -18,8 +18,11 @@ Attitude setpoints (rpyt, zdistance, manual) are approximate: thrust 0 stops the
 the tilt gives a horizontal acceleration ``g tan(angle)`` and thrust / ``posCtlPid.thrustBase``
 a vertical one, integrated (with light damping) into a velocity command.
 
-The firmware's decoders negate the yaw rate of the velocity, zdistance, hover and rpyt
-setpoints (legacy sign, crtp_commander_generic.c); so do we. A setpoint with a non-finite
+The yaw rate's sign follows the packet type. The legacy velocity, zdistance and hover types
+(1, 2, 5) and rpyt carry it negated, and the firmware negates it back; types 8, 9 and 10 carry
+it as it is, positive counter-clockwise (crazyflie-firmware PR #1456 and cflib PR #516, 2025:
+cflib sends them to protocol version 9 and later, the legacy ones with ``-yawrate`` before).
+So ``MotionCommander.turn_left`` turns left on either protocol. A setpoint with a non-finite
 number raises :class:`NonFinite`; a short one raises ``struct.error``.
 """
 
@@ -81,6 +84,10 @@ def decode_rpyt(data: bytes, thrust_base: float) -> Setpoint:
                     body_frame=True)  # fmt: skip
 
 
+# Generic setpoint types whose yaw rate travels negated (the firmware's legacy decoders negate it back).
+LEGACY_YAW_SIGN = (crtp.SETPOINT_VELOCITY_WORLD_LEGACY, crtp.SETPOINT_ZDISTANCE_LEGACY, crtp.SETPOINT_HOVER_LEGACY)
+
+
 def decode_generic(data: bytes, thrust_base: float) -> Setpoint:
     """A generic-commander setpoint (port 7 channel 0): type byte then the type's fields."""
     kind, body = data[0], data[1:]
@@ -90,19 +97,20 @@ def decode_generic(data: bytes, thrust_base: float) -> Setpoint:
         x, y, z, yaw_deg = struct.unpack("<4f", body[:16])
         _finite(x, y, z, yaw_deg)
         return Setpoint("position", pos_m=(x, y, z), yaw_rad=math.radians(yaw_deg))
+    sign = -1.0 if kind in LEGACY_YAW_SIGN else 1.0  # the yaw rate's sign on the wire (module docstring)
     if kind in (crtp.SETPOINT_VELOCITY_WORLD, crtp.SETPOINT_VELOCITY_WORLD_LEGACY):
         vx, vy, vz, yawrate = struct.unpack("<4f", body[:16])
         _finite(vx, vy, vz, yawrate)
-        return Setpoint("velocity", vel_mps=(vx, vy, vz), yawrate_rad_s=-math.radians(yawrate))
+        return Setpoint("velocity", vel_mps=(vx, vy, vz), yawrate_rad_s=sign * math.radians(yawrate))
     if kind in (crtp.SETPOINT_HOVER, crtp.SETPOINT_HOVER_LEGACY):
         vx, vy, yawrate, z = struct.unpack("<4f", body[:16])
         _finite(vx, vy, yawrate, z)
-        return Setpoint("velocity", vel_mps=(vx, vy, 0.0), z_m=z, yawrate_rad_s=-math.radians(yawrate),
+        return Setpoint("velocity", vel_mps=(vx, vy, 0.0), z_m=z, yawrate_rad_s=sign * math.radians(yawrate),
                         body_frame=True)  # fmt: skip
     if kind in (crtp.SETPOINT_ZDISTANCE, crtp.SETPOINT_ZDISTANCE_LEGACY):
         roll, pitch, yawrate, z = struct.unpack("<4f", body[:16])
         _finite(roll, pitch, yawrate, z)
-        return Setpoint("attitude", acc_mps2=_tilt_acc(roll, pitch), z_m=z, yawrate_rad_s=-math.radians(yawrate),
+        return Setpoint("attitude", acc_mps2=_tilt_acc(roll, pitch), z_m=z, yawrate_rad_s=sign * math.radians(yawrate),
                         body_frame=True)  # fmt: skip
     if kind == crtp.SETPOINT_FULL_STATE:
         fields = struct.unpack("<9hI3h", body[:28])
