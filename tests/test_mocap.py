@@ -99,6 +99,41 @@ def test_vrpn_dropout_holds_then_lands(tmp_path):
     assert any(w.startswith("hold: mocap stale") for w in whats) and whats[-1] == "landed, motors off"
 
 
+def test_a_frozen_tracker_is_a_dropout_it_holds_then_lands(tmp_path):
+    """The VRPN server goes on sending the drone's last pose: repeats are no new frames."""
+    log = fly_profile(vrpn_profile({"mocap_freeze_after_s": 3.5}), Agent.load(BUNDLED_POLICY), tmp_path)
+    assert log.exit_code is ExitCode.MOCAP_LOST, log.events
+    whats = [w for _, w in log.events]
+    assert any(w.startswith("hold: mocap stale") for w in whats) and whats[-1] == "landed, motors off"
+
+
+def test_a_repeated_drone_pose_is_no_new_frame_and_a_moved_one_is(feeder):
+    port, lines = feeder
+    lines += ["cf 0.1 -0.2 0.3 0 0 0 1\n", "pad 1.0 2.0 0.5 0 0 0 1\n"]
+    src = MotionCaptureSource("vrpn", f"127.0.0.1:{port}", "cf", "pad", timeout_s=3.0)
+    try:
+        first = _next_frame(src)
+        lines[1] = "pad 1.1 2.0 0.5 0 0 0 1\n"  # the pad moves on, the drone's pose repeats
+        deadline = time.monotonic() + 30.0
+        while src._latest["pad"][0] <= first.t_s and time.monotonic() < deadline:  # newer pad poses arrived
+            time.sleep(0.01)
+        assert src._latest["pad"][0] > first.t_s and src.read() is None
+        lines[0] = "cf 0.1 -0.2 0.301 0 0 0 1\n"
+        moved = _next_frame(src)
+        assert moved.drone_pos[2] == pytest.approx(0.301) and moved.pad_pos[0] == pytest.approx(1.1)
+    finally:
+        src.close()
+
+
+def _next_frame(src):
+    frame, deadline = None, time.monotonic() + 30.0  # wait for the event (a frame), generously
+    while frame is None and time.monotonic() < deadline:
+        frame = src.read()
+        time.sleep(0.01)
+    assert frame is not None, "no frame within 30 s"
+    return frame
+
+
 def test_vrpn_stream_without_pad_never_takes_off(tmp_path):
     with pytest.raises(FlightError) as exc:
         fly_profile(vrpn_profile({"mocap_omit_pad": True}), Agent.load(BUNDLED_POLICY), tmp_path)

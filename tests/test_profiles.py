@@ -3,10 +3,11 @@
 from pathlib import Path
 
 import pytest
+from pydantic import ValidationError
 from typer.testing import CliRunner
 
 from tornadodrone.cli import app
-from tornadodrone.profiles import EnvConfig, ProfileError, load_profile
+from tornadodrone.profiles import EnvConfig, ProfileError, load_profile, resolve_profile
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,3 +52,16 @@ def test_cli_check_writes_resolved_profile(tmp_path):
     result = CliRunner().invoke(app, ["check", str(ROOT / "profiles" / "default.yaml"), "--resolved", str(out)])
     assert result.exit_code == 0, result.output
     assert load_profile(out).env == EnvConfig()
+
+
+@pytest.mark.parametrize("fault", [{"mocap_omit_pad": True}, {"mocap_freeze_after_s": 2.0}])
+def test_the_vrpn_feeders_faults_need_a_vrpn_dry_run(fault):
+    from tornadodrone.profiles import FlightConfig
+
+    sim = load_profile(resolve_profile("dry-run", "flight")).flight.model_dump()
+    sim["emulator"]["faults"].update(fault)
+    with pytest.raises(ValidationError, match="the VRPN feeder's faults: set mocap.type vrpn \\(it is sim\\)"):
+        FlightConfig.model_validate(sim)
+    vrpn = load_profile(resolve_profile("dry-run-vrpn", "flight")).flight.model_dump()
+    vrpn["emulator"]["faults"].update(fault)
+    assert FlightConfig.model_validate(vrpn).emulator.faults.model_dump(include=set(fault)) == fault

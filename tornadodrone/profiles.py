@@ -650,6 +650,9 @@ class FaultsConfig(_Strict):
     drop_prob: float = Field(0.0, ge=0, lt=1, description="drop this fraction of incoming packets")
     mocap_pause_after_s: OptionalDuration = Field(None, description="the mocap (sim or VRPN feeder) stops sending")
     mocap_omit_pad: bool = Field(False, description="the VRPN feeder never publishes the pad body")
+    mocap_freeze_after_s: OptionalDuration = Field(
+        None, description="the VRPN feeder goes on publishing the poses it had then (a frozen tracker)"
+    )
 
 
 class EmulatorConfig(_Strict):
@@ -755,6 +758,10 @@ class FlightConfig(_Strict):
             raise ValueError("mocap.type sim reads the emulator's world: add an emulator block (dry run)")
         if self.emulator is not None and self.mocap.type not in DRY_RUN_MOCAP:
             raise ValueError(f"a dry run can publish its poses over vrpn only, not {self.mocap.type}")
+        faults = None if self.emulator is None else self.emulator.faults
+        if faults is not None and self.mocap.type != "vrpn" and (faults.mocap_omit_pad or faults.mocap_freeze_after_s):
+            raise ValueError("emulator.faults.mocap_omit_pad and mocap_freeze_after_s are the VRPN feeder's faults: "
+                             f"set mocap.type vrpn (it is {self.mocap.type})")  # fmt: skip
         period_s = 1.0 / self.mocap.rate_hz
         if self.emulator is not None and self.safety.mocap_stale_s <= period_s:  # each gap between frames: a hold
             raise ValueError(f"safety.mocap_stale_s ({self.safety.mocap_stale_s} s) must be longer than the mocap's "

@@ -57,7 +57,7 @@ class DryRun:
         port = int(m.host.rsplit(":", 1)[1]) if ":" in m.host else DEFAULT_VRPN_PORT
         try:
             feeder = VrpnPoseFeeder(emu, port, m.drone_body, m.pad_body, m.rate_hz, m.noise_m, f.mocap_pause_after_s,
-                                    f.mocap_omit_pad, seed)  # fmt: skip
+                                    f.mocap_omit_pad, seed, f.mocap_freeze_after_s)  # fmt: skip
         except (OSError, RuntimeError) as exc:
             raise FlightError(f"mocap: {exc}", ExitCode.MOCAP_LOST) from None
         stack.callback(feeder.close)

@@ -89,7 +89,11 @@ class MotionCaptureSource:
 
     A worker thread calls ``waitForNextFrame`` (which releases the GIL) and keeps the latest pose
     of each body with the time it arrived; :meth:`read` returns a frame once both bodies have a
-    pose newer than the last frame returned. Construction waits at most ``timeout_s`` for both
+    pose newer than the last frame returned. A drone pose equal, bit for bit, to the one before it
+    is not a new pose: a tracked body's pose carries the cameras' noise in every frame, so a repeat
+    is a frozen tracker or a server resending what it last had. The frames stop, and the flight's
+    stale-mocap rule holds and then lands, as on a dropout. (The pad is exempt: a pad may be a fixed
+    body its user publishes.) Construction waits at most ``timeout_s`` for both
     bodies (some backends block forever when no server answers; the worker thread absorbs that).
     A backend in ``PROBED_KINDS`` is first connected to from a child process, also within
     ``timeout_s``, because its connect call would freeze this one.
@@ -143,7 +147,14 @@ class MotionCaptureSource:
                     self._seen.add(name)
                     if name in self.names:
                         q = body.rotation  # motioncapture's Quaternion (x, y, z, w accessors)
-                        self._latest[name] = (now, np.array(body.position, float), np.array([q.x, q.y, q.z, q.w]))
+                        pose = (np.array(body.position, float), np.array([q.x, q.y, q.z, q.w]))
+                        if name == self.names[0] and self._repeats(self._latest.get(name), pose):
+                            continue
+                        self._latest[name] = (now, *pose)
+
+    @staticmethod
+    def _repeats(last: tuple[float, np.ndarray, np.ndarray] | None, pose: tuple[np.ndarray, np.ndarray]) -> bool:
+        return last is not None and np.array_equal(last[1], pose[0]) and np.array_equal(last[2], pose[1])
 
     def read(self) -> MocapFrame | None:
         with self._lock:

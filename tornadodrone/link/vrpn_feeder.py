@@ -42,8 +42,9 @@ def feeder_path() -> Path:
 class VrpnPoseFeeder:
     def __init__(self, emulator: CrazyflieEmulator, port: int, drone_body: str = "cf", pad_body: str = "pad",
                  rate_hz: float = 100.0, noise_m: float = 0.001, pause_after_s: float | None = None,
-                 omit_pad: bool = False, seed: int = 0) -> None:  # fmt: skip
+                 omit_pad: bool = False, seed: int = 0, freeze_after_s: float | None = None) -> None:  # fmt: skip
         feeder = feeder_path()
+        self.freeze_after_s = freeze_after_s
         self.emu, self.names, self.period = emulator, (drone_body, pad_body), 1.0 / rate_hz
         self.noise, self.pause_after_s, self.omit_pad = noise_m, pause_after_s, omit_pad
         self._rng = np.random.default_rng(seed)
@@ -59,16 +60,19 @@ class VrpnPoseFeeder:
         self._thread.start()
 
     def _pump(self) -> None:
-        next_t = time.monotonic()
+        next_t, text = time.monotonic(), ""
         while not self._stop.is_set():
-            paused = self.pause_after_s is not None and time.monotonic() - self._t0 >= self.pause_after_s
+            age_s = time.monotonic() - self._t0
+            paused = self.pause_after_s is not None and age_s >= self.pause_after_s
+            frozen = self.freeze_after_s is not None and age_s >= self.freeze_after_s and bool(text)
             if not paused:
-                pos, quat, pad, pad_quat = self.emu.poses()
-                n = self._rng.normal(0.0, self.noise, 6)
-                lines = [(self.names[0], pos + n[:3], quat)]
-                if not self.omit_pad:
-                    lines.append((self.names[1], pad + n[3:], pad_quat))
-                text = "".join(f"{name} {' '.join(f'{v:.6f}' for v in (*p, *q))}\n" for name, p, q in lines)
+                if not frozen:  # a frozen tracker sends what it last had, over and over
+                    pos, quat, pad, pad_quat = self.emu.poses()
+                    n = self._rng.normal(0.0, self.noise, 6)
+                    lines = [(self.names[0], pos + n[:3], quat)]
+                    if not self.omit_pad:
+                        lines.append((self.names[1], pad + n[3:], pad_quat))
+                    text = "".join(f"{name} {' '.join(f'{v:.6f}' for v in (*p, *q))}\n" for name, p, q in lines)
                 try:
                     self.proc.stdin.write(text)
                     self.proc.stdin.flush()
