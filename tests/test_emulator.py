@@ -432,6 +432,23 @@ def test_high_level_go_to_relative_and_absolute(emu, scf):
 
 
 @pytest.mark.slow
+def test_high_level_commands_wait_for_a_notify_setpoint_stop_after_low_level_setpoints(emu, scf):
+    """commander.c: a low-level setpoint outranks the high-level commander until the priority is relaxed."""
+    scf.cf.supervisor.send_arming_request(True)
+    assert emu.wait_for(lambda e: e.armed, 2)
+    scf.cf.commander.send_stop_setpoint()  # a low-level setpoint, as programs send first to be safe
+    hl = scf.cf.high_level_commander
+    hl.takeoff(0.5, 1.0)
+    assert emu.wait_for(lambda e: any("HL: ignored" in line for line in e.console), 2)
+    assert not emu.motors and emu.hl_plan is None
+    scf.cf.commander.send_notify_setpoint_stop()
+    hl.takeoff(0.5, 1.0)
+    assert emu.wait_for(lambda e: abs(e.world.pos[0, 2] - 0.5) < 0.05 and e.hl_plan is None, 6)
+    hl.land(0.0, 1.0)
+    assert emu.wait_for(lambda e: not e.motors, 6)
+
+
+@pytest.mark.slow
 def test_a_compressed_trajectory_then_a_spiral_fly(emu, scf):
     from cflib.crazyflie.mem import CompressedSegment, CompressedStart, MemoryElement
 

@@ -271,6 +271,10 @@ class CrazyflieEmulator:
         self.command_acc = np.zeros(3)
         self.command_z: float | None = None
         self.command_yawrate = 0.0
+        # commander.c: a low-level setpoint (priority CRTP) outranks the high-level commander's (HIGHLEVEL)
+        # until a notify-setpoint-stop relaxes the priority; the high-level commands meanwhile change nothing
+        self.low_level_priority = False
+        self._hl_ignored_said = False
         self.hl_plan: fc.Plan | None = None
         self.hl_traj: tuple[fc.Trajectory | fc.CompressedTrajectory, float, float, np.ndarray, float, bool] | None
         self.hl_traj = None
@@ -620,6 +624,7 @@ class CrazyflieEmulator:
             if ch == 0:
                 self._apply(fc.decode_generic(data, self._param("posCtlPid", "thrustBase")))
             elif ch == 1 and data[0] == crtp.META_NOTIFY_SETPOINT_STOP:
+                self.low_level_priority, self._hl_ignored_said = False, False
                 self._hold_here("hl")  # the high-level commander takes over where the drone is
         elif port == crtp.COMMANDER and ch == 0:
             self._apply(fc.decode_rpyt(data, self._param("posCtlPid", "thrustBase")))
@@ -979,6 +984,7 @@ class CrazyflieEmulator:
 
     def _apply(self, sp: fc.Setpoint) -> None:
         """A low-level setpoint: it takes over from the high-level commander and feeds the watchdog."""
+        self.low_level_priority = True
         if sp.kind == "stop":
             self._cut("stop setpoint" if self.motors else "")
             return
@@ -1021,6 +1027,11 @@ class CrazyflieEmulator:
 
     def _handle_hl(self, data: bytes) -> None:  # noqa: C901 - one branch per high-level command
         cmd = data[0]
+        if self.low_level_priority and cmd not in (crtp.HL_DEFINE_TRAJECTORY, crtp.HL_SET_GROUP_MASK):
+            if not self._hl_ignored_said:  # ours, not the firmware's: it says nothing
+                self._print("HL: ignored, low-level setpoints have priority until commander.send_notify_setpoint_stop")
+                self._hl_ignored_said = True
+            return
         if cmd == crtp.HL_STOP:
             self._cut("high-level stop")
         elif cmd in (crtp.HL_TAKEOFF_2, crtp.HL_LAND_2, crtp.HL_TAKEOFF, crtp.HL_LAND):
