@@ -523,6 +523,9 @@ def test_rpyt_thrust_below_hover_spins_the_motors_on_the_floor_and_above_it_clim
         cmd.send_setpoint(0.0, 0.0, 0.0, 20000 + 50 * k)
         assert emu.wait_for(lambda e, k=k: e.setpoints_received >= k, 2)
         assert emu.motors and emu.world.pos[0, 2] <= FLOOR_REST_Z_M + 0.005, (k, emu.world.pos[0])
+    with emu.lock:
+        logged = emu._log_values()
+    assert logged[toc.log_index("motor", "m1")] == 20000 + 50 * 100  # the motors get the thrust sent
     for _ in range(300):
         cmd.send_setpoint(0.0, 0.0, 0.0, 45000)  # above posCtlPid.thrustBase: up
         if emu.wait_for(lambda e: e.world.pos[0, 2] > 0.2, 0.02):

@@ -683,6 +683,9 @@ class CrazyflieEmulator:
         acc_est_g = self._acc_world / cf.GRAVITY_MPS2  # the estimator's world acceleration, gravity removed [g]
         tgt = self.target
         pwm = np.clip(w.rpm[0] / cf.MAX_RPM, 0, 1) * 65535 if self.motors else np.zeros(4)
+        if self.motors and self._resting_on_floor():  # an attitude thrust that cannot lift: the motors get it
+            base = self._param("posCtlPid", "thrustBase")
+            pwm = np.full(4, float(np.clip(base * (1.0 + self.command_acc[2] / fc.GRAVITY_MPS2), 0.0, 65535.0)))
         thrust = float(pwm.mean()) if self.motors else 0.0
         var = 1e-4 + 1e-6 * math.sin(now)  # converged kalman position variance [m^2]
         sup = self._supervisor_bits()
