@@ -15,6 +15,7 @@ from tornadodrone.calibration import flightlog as fl
 from tornadodrone.calibration.flightlog import (
     COLUMNS,
     ESTIMATE_COLUMNS,
+    HELD_WINDOW_S,
     MOTOR_COLUMNS,
     FlightMetrics,
     bootstrap_mean_ci,
@@ -255,6 +256,21 @@ def test_synthetic_landing_offsets_slide_and_bounce(synthetic):
     assert FLOOR_Z < z_td <= FLOOR_Z + 0.01
     assert m.bounce_m == pytest.approx(BOUNCE_TOP - z_td, abs=2e-4)
     assert m.touchdown_vz_mps == pytest.approx(-DESCENT_RATE, abs=0.02)
+
+
+def test_a_setpoint_still_moving_low_in_the_descent_does_not_pull_the_held_point_along():
+    """A helix winding down: the x/y setpoint keeps moving below half height, and is held only from 0.15 m."""
+    df = synthetic_log()
+    t = df["t"].to_numpy() - 1000.0
+    t_hold = T_DESCENT + 0.85 / DESCENT_RATE  # setpoint z crosses 0.15 m
+    held = _circle(np.array(t_hold))
+    moving = (t >= T_FREEZE) & (t < t_hold)
+    holding = (t >= t_hold) & (t < T_MOTORS_OFF - 0.01)  # then the firmware's 0, 0, 0
+    assert holding.sum() * 0.01 > HELD_WINDOW_S and moving.sum() > holding.sum()  # mostly moving
+    df.loc[moving, ["sp_ctrltarget_x", "sp_ctrltarget_y"]] = _circle(t[moving])
+    df.loc[holding, ["sp_ctrltarget_x", "sp_ctrltarget_y"]] = held
+    m = flight_metrics(df, "helix")
+    assert (m.landing_sp_x_m, m.landing_sp_y_m) == pytest.approx(tuple(held), abs=1e-9)
 
 
 def test_synthetic_battery(synthetic):

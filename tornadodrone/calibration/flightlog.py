@@ -14,7 +14,9 @@ Every figure is SI (m, s, m/s, V). Phases of a flight, as :func:`flight_metrics`
   the drone is within :data:`NEAR_HEIGHT_M` of the setpoint height (or :data:`TRACK_FALLBACK_S` after take-off when
   that never happens) to the last such sample before the final descent;
 * final descent: from the end of tracking to the last motors-on sample; the held landing setpoint is the median
-  setpoint x/y there (samples whose setpoint is exactly 0, 0, 0 — the firmware's reset at shutdown — left out);
+  setpoint x/y over its last :data:`HELD_WINDOW_S` (samples whose setpoint is exactly 0, 0, 0 — the firmware's reset
+  at shutdown — left out), so a trajectory that is still moving when it comes below half its height (a helix
+  winding down) does not pull the held point along;
 * rest: the last :data:`REST_WINDOW_S` of the log (a log should run on for a second or more after the drone
   settles); touchdown: the first sample after tracking whose height is within :data:`TOUCHDOWN_BAND_M` of the rest
   height (it catches both a powered touchdown and the drop when the motors stop above the floor);
@@ -88,6 +90,7 @@ LAG_MIN_SPEED_MPS = 0.05  # below this rms horizontal speed the lag is not measu
 VBAT_START_MARGIN_S = 0.5  # start voltage: samples up to this long before take-off [s]
 VBAT_END_WINDOW_S = 0.5  # end voltage: median over the last this-long of the onboard log [s]
 REST_WINDOW_S = 1.0  # rest pose: median over the last this-long of the log [s]
+HELD_WINDOW_S = 0.5  # held landing setpoint: median over the last this-long of the final descent [s]
 TOUCHDOWN_BAND_M = 0.01  # touchdown: first sample of the descent with pz <= rest z + this [m]
 TOUCHDOWN_VZ_WINDOW_S = 0.1  # touchdown speed: most negative vz over this long up to touchdown [s]
 LOST_MIN_S = 0.5  # an onboard log that turns into a straight line for this long with motors on was lost [s]
@@ -542,6 +545,7 @@ def _landing(
     held = descent[~((spx[descent] == 0.0) & (spy[descent] == 0.0) & (spz[descent] == 0.0))]
     if held.size == 0:
         held = descent
+    held = held[t[held] >= t[held[-1]] - HELD_WINDOW_S]
     hx, hy = float(np.median(spx[held])), float(np.median(spy[held]))
     out["landing_sp_x_m"], out["landing_sp_y_m"] = hx, hy
 
