@@ -113,6 +113,7 @@ def test_100k_hostile_datagrams_then_cflib_connects_and_flies(tmp_path):
             cf = scf.cf
             cf.param.set_value("stabilizer.stop", 0)  # the fuzzer may have set it, as any client may
             cf.supervisor.send_crash_recovery_request()  # and tumbled the drone: set it upright
+            cf.commander.send_notify_setpoint_stop()  # and sent low-level setpoints, which outrank the high level
             cf.supervisor.send_arming_request(True)
             assert emu.wait_for(lambda e: e.armed and not e._param("stabilizer", "stop"), 3)
             z0 = emu.world.pos[0, 2]
