@@ -162,3 +162,23 @@ def test_a_log_that_starts_in_the_air_replays_from_its_first_row(flights):
     grounded[list(fl.MOTOR_COLUMNS)] = 0.0
     with pytest.raises(ValueError, match="never took off"):
         rp.find_start(grounded)
+
+
+def test_a_flight_flown_at_another_heading_replays_at_that_heading(flights):
+    """The same circle turned 90 degrees about z: the replayed drone holds the heading it starts with."""
+    from scipy.spatial.transform import Rotation
+
+    log = flights[0].log.copy()
+    est = "est_stateEstimate_"
+    pairs = [("px", "py"), ("vx", "vy"), ("sp_ctrltarget_x", "sp_ctrltarget_y"), (est + "x", est + "y"),
+             (est + "vx", est + "vy")]  # fmt: skip
+    for a, b in pairs:
+        x, y = log[a].to_numpy().copy(), log[b].to_numpy().copy()
+        log[a], log[b] = -y, x
+    quat = ["qx", "qy", "qz", "qw"]
+    log[quat] = (Rotation.from_euler("z", 90.0, degrees=True) * Rotation.from_quat(log[quat].to_numpy())).as_quat()
+    base, turned = rp.replay([flights[0].log, log], _realism("ideal"))
+    yaw_deg = Rotation.from_quat(turned[quat].to_numpy()).as_euler("ZYX", degrees=True)[:, 0]
+    assert np.abs(yaw_deg - 90.0).max() < 5.0
+    m0, m1 = fl.flight_metrics(base), fl.flight_metrics(turned)
+    assert m1.track_xy_mean_m == pytest.approx(m0.track_xy_mean_m, rel=0.05)

@@ -232,12 +232,14 @@ class World:
         """Put drones ``idx`` (k,) into a given state, just after :meth:`reset` (a replay's start).
 
         ``pos``, ``vel`` (k, 3) [m, m/s, world], ``quat`` (k, 4) scalar-last, ``omega`` (k, 3)
-        [rad/s, body], ``target`` (k, 3) [m] the first setpoint (default: ``pos``). The controllers
-        start afresh from this state, the delay rings and the onboard estimate hold it.
+        [rad/s, body], ``target`` (k, 3) [m] the first setpoint (default: ``pos``). The target yaw is the
+        heading the drone is placed with, which it holds. The controllers start afresh from this state,
+        the delay rings and the onboard estimate hold it.
         """
         idx = np.asarray(idx)
         self.pos[idx], self.vel[idx], self.quat[idx], self.omega[idx] = pos, vel, quat, omega
         self.target[idx] = pos if target is None else target
+        self.target_yaw[idx] = quat_to_rpy(np.asarray(quat, dtype=float).reshape(-1, 4))[:, 2]
         controllers.reset_state(self.ctrl_state, idx)
         self._reset_sensing(idx)
         self._reset_onboard(idx, self.episode_seed[idx])
