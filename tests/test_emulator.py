@@ -449,6 +449,27 @@ def test_high_level_commands_wait_for_a_notify_setpoint_stop_after_low_level_set
 
 
 @pytest.mark.slow
+def test_a_new_session_starts_with_the_high_level_commander_free(emu):
+    """cflib's close_link sends a zero rpyt setpoint last; the next program's high-level commands still fly."""
+    import cflib.crtp
+    from cflib.crazyflie import Crazyflie
+    from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
+
+    cflib.crtp.init_drivers()
+    with SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None)) as first:
+        first.cf.commander.send_stop_setpoint()
+    assert emu.wait_for(lambda e: e.low_level_priority, 2)
+    with SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None)) as second:
+        second.cf.supervisor.send_arming_request(True)
+        assert emu.wait_for(lambda e: e.armed, 2)
+        second.cf.high_level_commander.takeoff(0.5, 1.0)
+        assert emu.wait_for(lambda e: abs(e.world.pos[0, 2] - 0.5) < 0.05, 6)
+        second.cf.high_level_commander.land(0.0, 1.0)
+        assert emu.wait_for(lambda e: not e.motors, 6)
+    assert not any("HL: ignored" in line for line in emu.console)
+
+
+@pytest.mark.slow
 def test_a_compressed_trajectory_then_a_spiral_fly(emu, scf):
     from cflib.crazyflie.mem import CompressedSegment, CompressedStart, MemoryElement
 

@@ -596,6 +596,10 @@ class CrazyflieEmulator:
         self._drop_queued()
         self.peer = peer
         self.link_lost = self._vanished_noted = False
+        # cflib's close_link ends every session with a zero rpyt setpoint, a low-level one; a new session
+        # starts with the priority relaxed so that its high-level commands are obeyed (our choice: the
+        # firmware keeps the priority until a notify-setpoint-stop or a reboot)
+        self.low_level_priority, self._hl_ignored_said = False, False
         self.blocks.clear()
         self.counters.links += 1
         self.last_rx_s = self.now()
