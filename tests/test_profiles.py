@@ -65,3 +65,12 @@ def test_the_vrpn_feeders_faults_need_a_vrpn_dry_run(fault):
     vrpn = load_profile(resolve_profile("dry-run-vrpn", "flight")).flight.model_dump()
     vrpn["emulator"]["faults"].update(fault)
     assert FlightConfig.model_validate(vrpn).emulator.faults.model_dump(include=set(fault)) == fault
+
+
+def test_a_vrpn_dry_run_needs_noise_on_its_poses():
+    from tornadodrone.profiles import FlightConfig
+
+    vrpn = load_profile(resolve_profile("dry-run-vrpn", "flight")).flight.model_dump()
+    vrpn["mocap"]["noise_m"] = 0.0
+    with pytest.raises(ValidationError, match="a VRPN dry run needs mocap.noise_m above 0"):
+        FlightConfig.model_validate(vrpn)

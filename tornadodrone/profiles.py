@@ -758,6 +758,9 @@ class FlightConfig(_Strict):
             raise ValueError("mocap.type sim reads the emulator's world: add an emulator block (dry run)")
         if self.emulator is not None and self.mocap.type not in DRY_RUN_MOCAP:
             raise ValueError(f"a dry run can publish its poses over vrpn only, not {self.mocap.type}")
+        if self.emulator is not None and self.mocap.type == "vrpn" and self.mocap.noise_m == 0:
+            raise ValueError("a VRPN dry run needs mocap.noise_m above 0: a tracker's poses carry noise, and the "
+                             "flight takes a pose repeated bit for bit for a frozen tracker")  # fmt: skip
         faults = None if self.emulator is None else self.emulator.faults
         if faults is not None and self.mocap.type != "vrpn" and (faults.mocap_omit_pad or faults.mocap_freeze_after_s):
             raise ValueError("emulator.faults.mocap_omit_pad and mocap_freeze_after_s are the VRPN feeder's faults: "
