@@ -370,9 +370,25 @@ def test_a_non_numeric_cell_is_bad_input(tmp_path):
 
 def test_an_empty_cell_is_bad_input(tmp_path):
     df, path = _small_csv(tmp_path, "hole.csv")
-    df.loc[50, "pwr_pm_vbat"] = np.nan
+    df.loc[50, "px"] = np.nan
     df.to_csv(path, index=False)
-    assert "pwr_pm_vbat" in str(_raises_naming(path).value)
+    assert "column px has a missing or infinite value at row 50" in str(_raises_naming(path).value)
+
+
+def test_battery_rows_before_the_first_reading_and_gaps_hold_the_nearest_reading(tmp_path):
+    """The power monitor samples at 10 Hz: rows before its first sample are empty or 0 V, as NanoBench's loader
+    assumes; they take the first reading, a later gap the last one. No reading at all is bad input."""
+    df, path = _small_csv(tmp_path, "vbat.csv")
+    first, gap = float(df.loc[5, "pwr_pm_vbat"]), float(df.loc[59, "pwr_pm_vbat"])
+    df.loc[:2, "pwr_pm_vbat"] = np.nan
+    df.loc[3:4, "pwr_pm_vbat"] = 0.0
+    df.loc[60:62, "pwr_pm_vbat"] = np.nan
+    df.to_csv(path, index=False)
+    v = read_flight(path)["pwr_pm_vbat"].to_numpy()
+    assert (v[:5] == df.loc[5, "pwr_pm_vbat"]).all() and v[5] == first and (v[60:63] == gap).all()
+    df["pwr_pm_vbat"] = 0.0
+    df.to_csv(path, index=False)
+    assert "pwr_pm_vbat has no battery reading" in str(_raises_naming(path).value)
 
 
 def test_too_few_rows_and_time_going_back_are_bad_input(tmp_path):

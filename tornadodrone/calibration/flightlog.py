@@ -75,6 +75,7 @@ COLUMNS: tuple[str, ...] = (
 )
 """Columns a flight log must have (others are kept but not used)."""
 
+BATTERY_COLUMN = "pwr_pm_vbat"
 MIN_ROWS = 200  # fewer samples than this (2 s at 100 Hz) is not a flight
 MAX_ROWS = 720_000  # two hours at 100 Hz: a longer log is refused (a gzip bomb is read no further than this)
 MOTORS_ON_PWM = 1000.0  # mean motor command [PWM] above which the motors count as running
@@ -103,6 +104,20 @@ def _one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+def _battery_filled(col: pd.Series, where: str) -> pd.Series:
+    """The battery column with its gaps held: the power monitor samples at 10 Hz into a 100 Hz log, so rows before
+    its first sample can be empty or 0 V (no reading yet; a drone at 0 V is not running), as NanoBench's own loader
+    assumes. They take the next reading, later gaps the last one. A log with no reading at all is refused."""
+    num = pd.to_numeric(col, errors="coerce") if not pd.api.types.is_numeric_dtype(col) else col.astype(float)
+    text = num.isna() & col.notna() & ~col.astype(str).str.strip().str.lower().isin(["", "nan"])
+    if text.any():  # a word, not a gap: _check_frame names it
+        return col
+    gaps = num.isna() | (num == 0.0)
+    if gaps.all():
+        raise BadInputError(f"{where}: column {BATTERY_COLUMN} has no battery reading (empty or 0 V throughout)")
+    return num.mask(gaps).ffill().bfill()
+
+
 def _check_frame(df: pd.DataFrame, where: str) -> pd.DataFrame:
     """The required columns of ``df`` as float64, checked (raises :class:`BadInputError` naming ``where``)."""
     missing = [c for c in COLUMNS if c not in df.columns]
@@ -110,6 +125,7 @@ def _check_frame(df: pd.DataFrame, where: str) -> pd.DataFrame:
         shown = ", ".join(missing[:6]) + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
         raise BadInputError(f"{where}: missing column(s) {shown}")
     out = df.copy()
+    out[BATTERY_COLUMN] = _battery_filled(out[BATTERY_COLUMN], where)
     for c in COLUMNS:
         col = out[c]
         if not pd.api.types.is_numeric_dtype(col) or pd.api.types.is_bool_dtype(col):
@@ -207,8 +223,9 @@ def read_flight(path: Path | str) -> pd.DataFrame:
     """Read one flight log (``.csv`` or ``.csv.gz``) and return it with ``t`` shifted to start at 0 s.
 
     The required :data:`COLUMNS` come back as float64; other columns are kept as read. A missing, unreadable or
-    corrupt file, a missing column, a non-numeric or missing value, fewer than :data:`MIN_ROWS` rows or a time that
-    does not increase raise :class:`~tornadodrone.errors.BadInputError` with one line naming the file.
+    corrupt file, a missing column, a non-numeric or missing value (but in the battery, whose gaps hold the nearest
+    reading), fewer than :data:`MIN_ROWS` rows or a time that does not increase raise
+    :class:`~tornadodrone.errors.BadInputError` with one line naming the file.
     """
     where = str(path)
     p = Path(path)
