@@ -10,6 +10,7 @@ import struct
 import threading
 
 import numpy as np
+import power_switch
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -274,6 +275,52 @@ def test_watchdog_holds_after_half_a_second_and_cuts_after_two(emu):
     assert LEVEL_AFTER_S <= t_level - t_last < LEVEL_AFTER_S + 2 * dt
     assert CUT_AFTER_S <= t_cut - t_last < CUT_AFTER_S + 2 * dt
     assert emu.wait_for(lambda e: e.world.pos[0, 2] < 0.05, 5)  # falls to the floor
+    # and the supervisor locks it (free fall, then locked): no arming, no motors until a reboot
+    assert emu.locked and "SUP: locked (setpoint watchdog, 2 s without setpoints), reboot required" in emu.console
+    c.send(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND, bytes([crtp.SUP_ARM, 1]))
+    assert c.expect(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND) == bytes([crtp.SUP_ARM | 0x80, 0, 0])  # refused
+    n = emu.setpoints_received
+    c.position(-0.8, 0.0, 0.6)
+    assert emu.wait_for(lambda e: e.setpoints_received > n, 1) and not emu.motors
+    c.close()
+
+
+def _supervisor_info(c):
+    c.send(crtp.SUPERVISOR, crtp.SUP_CH_INFO, bytes([crtp.SUP_GET_STATE]))
+    return struct.unpack("<H", c.expect(crtp.SUPERVISOR, crtp.SUP_CH_INFO, bytes([crtp.SUP_GET_STATE | 0x80]))[1:3])[0]
+
+
+def test_supervisor_info_says_armed_can_fly_and_locked_as_the_firmware_sets_them(emu):
+    """supervisor.c: bit 0 can be armed (checks passed, not armed), 1 armed, 2 auto arm, 3 can fly, 6 locked."""
+    c = Client(emu)
+    assert _supervisor_info(c) == 0b0000_1110  # auto-armed at power-on: armed, so no longer "can be armed"
+    c.send(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND, bytes([crtp.SUP_ARM, 0]))  # a disarm on the floor ...
+    assert c.expect(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND) == bytes([crtp.SUP_ARM | 0x80, 1, 1])  # ... re-arms
+    c.send(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND, bytes([crtp.SUP_EMERGENCY_STOP]))
+    assert emu.wait_for(lambda e: e.locked, 2)
+    assert _supervisor_info(c) == 0b0100_0100  # locked: not armed, cannot be armed, cannot fly
+    c.close()
+
+
+def test_a_disarm_in_flight_locks_the_drone(emu):
+    c = Client(emu)
+    c.arm()
+    c.position(-0.8, 0.0, 0.5)
+    assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.2, 10)
+    c.send(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND, bytes([crtp.SUP_ARM, 0]))
+    assert emu.wait_for(lambda e: not e.motors and e.locked, 2)
+    assert "SUP: locked (disarmed in flight), reboot required" in emu.console
+    c.close()
+
+
+def test_the_emergency_stop_watchdog_locks_the_drone_a_second_after_its_last_notification(emu):
+    c = Client(emu)
+    c.send(crtp.LOCALIZATION, crtp.LOC_CH_GENERIC, bytes([crtp.LOC_EMERGENCY_STOP_WATCHDOG]))
+    assert emu.wait_for(lambda e: e.estop_watchdog_s is not None, 2)
+    t_notified = emu.estop_watchdog_s
+    assert emu.wait_for(lambda e: e.locked, 3)
+    t_locked = next(t for t, what in emu.events if what.startswith("SUP: locked (emergency stop watchdog"))
+    assert 1.0 <= t_locked - t_notified < 1.0 + 2 / EMULATOR_HZ
     c.close()
 
 
@@ -629,3 +676,64 @@ def test_a_stalled_world_catches_up_with_the_wall_clock(emu):
         return e.ticks - n0 >= owed - 2
 
     assert emu.wait_for(caught_up, 2)
+
+
+def test_a_reboot_through_the_power_switch_unlocks_and_restores_the_power_on_state(emu):
+    """The nRF's power commands (cflib PowerSwitch): STM off answers nothing but them; on, it boots afresh."""
+    c = Client(emu)
+    thrust_base = toc.param_index("posCtlPid", "thrustBase")
+    c.send(crtp.PARAM, crtp.PARAM_CH_WRITE, struct.pack("<Hf", thrust_base, 30000.0))  # not stored
+    c.expect(crtp.PARAM, crtp.PARAM_CH_WRITE, struct.pack("<H", thrust_base))
+    c.send(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND, bytes([crtp.SUP_EMERGENCY_STOP]))
+    assert emu.wait_for(lambda e: e.locked, 2)
+    c.send(crtp.LINKCTRL, crtp.LINK_BOOTLOADER, bytes([crtp.NRF_POWER, crtp.POWER_STM_OFF]))
+    assert emu.wait_for(lambda e: not e.powered, 2) and emu.locked
+    c.send(crtp.LINKCTRL, crtp.LINK_ECHO, b"anyone?")  # the STM is off: nothing answers
+    c.send(crtp.LINKCTRL, crtp.LINK_BOOTLOADER, bytes([crtp.NRF_POWER, crtp.POWER_STM_ON]))
+    assert emu.wait_for(lambda e: e.reboots == 1, 2)
+    assert emu.powered and not emu.locked and emu.armed
+    assert emu.params[thrust_base] == toc.PARAM_TOC[thrust_base].default
+    assert [line for line in emu.console if line.startswith("SYS: ")][-2:] == ["SYS: STM powered down", "SYS: rebooted"]
+    c.send(crtp.LINKCTRL, crtp.LINK_ECHO, b"again")
+    assert c.expect(crtp.LINKCTRL, crtp.LINK_ECHO) == b"again"  # the echo sent while off never came back
+    c.position(-0.8, 0.0, 0.5)
+    assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.2, 10)  # it flies again
+    c.close()
+
+
+def _bitfield(supervisor) -> int:
+    """cflib's supervisor bitfield; cflib waits 0.2 s for it and reads no answer as 0, so ask until one comes."""
+    for _ in range(10):
+        bits = supervisor.read_bitfield()
+        if bits:
+            return bits
+    return 0
+
+
+@pytest.mark.slow
+def test_cflibs_power_switch_reboots_a_drone_an_emergency_stop_locked(emu):
+    import cflib.crtp
+    from cflib.crazyflie import Crazyflie
+    from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
+
+    cflib.crtp.init_drivers()
+    with SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None)) as scf:
+        cf = scf.cf
+        cf.high_level_commander.takeoff(0.5, 1.0)
+        assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 6)
+        cf.supervisor.send_emergency_stop()
+        assert emu.wait_for(lambda e: e.locked and not e.motors, 2)
+        assert _bitfield(cf.supervisor) == 0b0100_0100  # cflib reads it locked, not armed, unable to fly
+        n = emu.counters.packets
+        cf.high_level_commander.takeoff(0.5, 1.0)
+        assert emu.wait_for(lambda e: e.counters.packets > n, 2) and not emu.motors  # locked: no take-off
+    assert emu.wait_for(lambda e: e.peer is None, 5)  # the program's link has gone
+    power_switch.reboot(emu)
+    assert not emu.locked
+    assert emu.wait_for(lambda e: e.peer is None, 5)
+    with SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None)) as scf:
+        assert _bitfield(scf.cf.supervisor) == 0b0000_1110  # armed again (auto-arm), able to fly, not locked
+        scf.cf.high_level_commander.takeoff(0.5, 1.0)
+        assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 6)
+        scf.cf.high_level_commander.land(0.0, 1.0)
+        assert emu.wait_for(lambda e: not e.motors, 6)

@@ -4,6 +4,7 @@ import socket
 import struct
 
 import numpy as np
+import power_switch
 import pytest
 
 from tornadodrone.link import crtp
@@ -107,15 +108,16 @@ def test_100k_hostile_datagrams_then_cflib_connects_and_flies(tmp_path):
         assert np.isfinite(emu.world.pos).all()
 
         cflib.crtp.init_drivers()
+        # the fuzzer may have locked the drone (an emergency stop, stabilizer.stop, a disarm in flight) or
+        # powered its STM down, as any client may: reboot it, as its user would
+        power_switch.reboot(emu)
+        assert emu.wait_for(lambda e: e.peer is None, 5)
         scf = SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None))
         _open_within(scf, emu, CONNECT_DEADLINE_S)
         try:
             cf = scf.cf
-            cf.param.set_value("stabilizer.stop", 0)  # the fuzzer may have set it, as any client may
-            cf.supervisor.send_crash_recovery_request()  # and tumbled the drone: set it upright
-            cf.commander.send_notify_setpoint_stop()  # and sent low-level setpoints, which outrank the high level
             cf.supervisor.send_arming_request(True)
-            assert emu.wait_for(lambda e: e.armed and not e._param("stabilizer", "stop"), 3)
+            assert emu.wait_for(lambda e: e.armed and not e.locked and not e._param("stabilizer", "stop"), 3)
             z0 = emu.world.pos[0, 2]
             cf.high_level_commander.takeoff(0.6, 1.5)
             assert emu.wait_for(lambda e: e.world.pos[0, 2] > z0 + 0.45, 8)

@@ -219,6 +219,25 @@ def test_start_outside_the_fence_never_arms(actor, tmp_path, recording):
     assert summary(tmp_path)["exit_code"] == ExitCode.GEOFENCE
 
 
+class LockedEmulator(RecordingEmulator):
+    """A Crazyflie an earlier program emergency-stopped: its supervisor keeps it locked until a reboot."""
+
+    def __init__(self, *args, **kw) -> None:
+        super().__init__(*args, **kw)
+        self._emergency_stop()
+
+
+def test_a_locked_crazyflie_is_refused_before_arming_and_the_log_is_written(actor, tmp_path, recording, monkeypatch):
+    monkeypatch.setattr(dryrun, "CrazyflieEmulator", LockedEmulator)
+    with pytest.raises(FlightError) as exc:
+        fly_profile(profile(), actor, tmp_path)
+    assert exc.value.exit_code is ExitCode.EMERGENCY_STOP
+    assert "the Crazyflie is locked" in str(exc.value) and "restart it" in str(exc.value)
+    assert "\n" not in str(exc.value)
+    assert len(recording) == 1 and recording[0].arming_requests() == 0
+    assert summary(tmp_path)["exit_code"] == ExitCode.EMERGENCY_STOP
+
+
 def test_port_in_use_is_exit_3_and_the_log_is_written(actor, tmp_path):
     prof = profile()
     port = int(prof.flight.uri.rsplit(":", 1)[1])

@@ -132,6 +132,10 @@ def decode_log(state: LinkState, block: str, data: dict[str, float]) -> None:
         state.acc_g = np.array([data[f"acc.{k}"] for k in "xyz"])
 
 
+SUPERVISOR_LOCKED_BIT = 6  # supervisor.info: the drone is locked until a reboot (firmware supervisor.c)
+SUPERVISOR_ASKS = 3  # asks for the supervisor's bitfield before going on without it
+
+
 class CrazyflieLink:
     """A Crazyflie behind cflib on ``uri``; the log callbacks stamp :attr:`state` with ``clock``."""
 
@@ -170,9 +174,24 @@ class CrazyflieLink:
                 raise FlightError(f"{self.uri}: cannot open the link ({why.split(': ', 1)[1]})", ExitCode.CONNECT)
             why = f" ({why})" if why else ""
             raise FlightError(f"{self.uri}: no Crazyflie answered within {timeout_s:.1f} s{why}", ExitCode.CONNECT)
+        if self._locked():
+            raise FlightError(f"{self.uri}: the Crazyflie is locked (an emergency stop, a setpoint watchdog cut or "
+                              f"a disarm in flight before); restart it", ExitCode.EMERGENCY_STOP)  # fmt: skip
         if self.controller == "crazyflie-pid":  # the firmware's controllerPid (stabilizer.c: 1 = PID, 0 = auto)
             self._cf.param.set_value("stabilizer.controller", "1")
         self._start_logs()
+
+    def _locked(self) -> bool:
+        """The supervisor's locked bit (``supervisor.info`` bit 6): set, the firmware runs no motor until a
+        reboot. False where cflib or the firmware predates the supervisor port, or the bitfield does not come."""
+        sup = getattr(self._cf, "supervisor", None)
+        if sup is None or not hasattr(sup, "read_bitfield") or self._cf.platform.get_protocol_version() < 12:
+            return False
+        for _ in range(SUPERVISOR_ASKS):  # cflib waits 0.2 s for the answer and reads none as 0, never a real state
+            bits = int(sup.read_bitfield())
+            if bits:
+                return bool(bits >> SUPERVISOR_LOCKED_BIT & 1)
+        return False
 
     def _start_logs(self) -> None:
         from cflib.crazyflie.log import LogConfig

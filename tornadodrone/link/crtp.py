@@ -21,7 +21,10 @@ NULL_HEADER = 0xFF
 PROTOCOL_VERSION = 12  # >= 12: arming and emergency stop through the supervisor port
 
 # link control (port 15)
-LINK_ECHO, LINK_SOURCE, LINK_SINK = 0, 1, 2
+LINK_ECHO, LINK_SOURCE, LINK_SINK, LINK_BOOTLOADER = 0, 1, 2, 3
+# power commands to the nRF on channel 3, ``[NRF_POWER, cmd, args]`` (cflib utils/power_switch.py)
+NRF_POWER = 0xFE
+POWER_ALL_OFF, POWER_STM_OFF, POWER_STM_ON, POWER_RESET_INIT, POWER_RESET = 0x01, 0x02, 0x03, 0xFF, 0xF0
 # platform (port 13)
 PLATFORM_COMMAND, PLATFORM_VERSION = 0, 1
 PLATFORM_REQUEST_ARMING = 1

@@ -31,6 +31,8 @@ Firmware behaviour:
 |---|---|
 | motors spin only when armed | armed at power-on (``auto_arm``, a Crazyflie 2.x) or by the supervisor |
 | low-level setpoints silent 0.5 s / 2 s (commander.c watchdog) | hold position / motors off |
+| an emergency stop, the setpoint watchdog's cut or a disarm in flight (supervisor.c) | locked until a reboot |
+| the nRF's power commands (cflib ``PowerSwitch``) | STM off; on or reset: the power-on state |
 | high-level flight whose client vanished (port unreachable) | the plan flies on and the drone hovers at its end |
 | non-finite numbers in a setpoint or command | rejected, counted in ``rejected``, not applied |
 | one active link | the first client owns it; others' datagrams wait ``NEWCOMER_WAIT_S``, then count as ``foreign`` |
@@ -80,6 +82,7 @@ from tornadodrone.profiles import EnvConfig
 
 LEVEL_AFTER_S = 0.5  # firmware commander.c COMMANDER_WDT_TIMEOUT_STABILIZE
 CUT_AFTER_S = 2.0  # firmware commander.c COMMANDER_WDT_TIMEOUT_SHUTDOWN
+ESTOP_WATCHDOG_S = 1.0  # firmware supervisor.c DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT
 EMULATOR_HZ = 120  # physics advances in 1/120 s chunks; log blocks go out at up to this rate
 MAX_CATCH_UP_S = 0.25  # ticks this late are caught up back to back; later, the world skips ahead
 MAX_TRAJECTORIES = 10  # firmware NUM_TRAJECTORY_DEFINITIONS
@@ -262,59 +265,24 @@ class CrazyflieEmulator:
         self.changed = threading.Condition(self.lock)
         self.counters = Counters()
         self.auto_arm = auto_arm
-        self.armed = auto_arm
-        self.motors = False
-        self.mode = "idle"  # idle | low | velocity | attitude | level | hl
-        self.target = np.zeros(3)
-        self.target_yaw_rad = 0.0
-        self.command_vel = np.zeros(3)  # velocity command [m/s, world] in velocity/attitude modes
-        self.command_acc = np.zeros(3)
-        self.command_z: float | None = None
-        self.command_yawrate = 0.0
-        # commander.c: a low-level setpoint (priority CRTP) outranks the high-level commander's (HIGHLEVEL)
-        # until a notify-setpoint-stop relaxes the priority; the high-level commands meanwhile change nothing
-        self.low_level_priority = False
-        self._hl_ignored_said = False
-        self.hl_plan: fc.Plan | None = None
-        self.hl_traj: tuple[fc.Trajectory | fc.CompressedTrajectory, float, float, np.ndarray, float, bool] | None
-        self.hl_traj = None
-        self.trajectories: dict[int, fc.Trajectory | fc.CompressedTrajectory] = {}
+        self.decks = tuple(decks)
         self.state_path = Path(state_path) if state_path is not None else None
-        eeprom, stored, self.lighthouse_stored = self._load_state()
-        self.memories = fm.build_memories(decks, eeprom)
-        self.lighthouse_mem = next((m for m in self.memories if isinstance(m, fm.LighthouseMemory)), None)
-        if self.lighthouse_mem is not None:  # at boot the firmware reads what it stored into the lighthouse memory
-            for kind, structs in self.lighthouse_stored.items():
-                for bs, raw in structs.items():
-                    self.lighthouse_mem.set_struct(bs, kind == "calib", raw)
-        self.traj_memory = fm.memory_of(self.memories, fm.MEM_TYPE_TRAJ).data
-        self.eeprom = fm.memory_of(self.memories, fm.MEM_TYPE_EEPROM).data
-        self.last_setpoint_s = 0.0
+        eeprom, self.stored, self.lighthouse_stored = self._load_state()  # stored: persistent param values
+        self._gains_at_power_on = self.world.params  # the gains the world flies before any param write
         self.last_rx_s = 0.0
         self.link_lost = False
         self._vanished_noted = False  # the console has said the client vanished
-        self.last_extpose_s: float | None = None
-        self.extpose: tuple[float, ...] | None = None
         self.battery_start_v = self.battery_v = 3.6 if self.faults.low_battery else 4.1
         self._battery_used_s, self._battery_t = 0.0, None  # load-seconds drawn; last update [s]
-        self.params = {i: p.default for i, p in enumerate(toc.PARAM_TOC)}
-        for d in decks:
-            self.params[toc.param_index("deck", d)] = 1
-            if d in toc.COLOR_LED_DECKS:
-                self.params[toc.param_index("deckTest", d)] = toc.COLOR_LED_TESTS_PASSED
-        self.decks = tuple(decks)
-        self.stored: dict[int, float] = stored  # persistent param values stored
-        self.blocks: dict[int, _LogBlock] = {}
         self.peer: tuple[str, int] | None = None
         self.setpoints_received = 0
+        self.reboots = 0  # power cycles and resets through the power switch
         self.ticks = 0  # emulator ticks run (1 / EMULATOR_HZ of world time each)
         self._acc_world = np.zeros(3)  # the drone's acceleration over the last tick [m/s^2, world]
         self.console: list[str] = []  # every console line printed
         self.events: list[tuple[float, str]] = []  # (emulator time [s], console line)
         self.trace: deque[tuple[float, np.ndarray, bool]] | None = deque(maxlen=EMULATOR_HZ * 900) if trace else None
-        for idx, value in stored.items():  # the firmware applies stored values at power-on
-            self._set_param(idx, value)
-        self._place_on_floor()
+        self._boot(eeprom)
         self._rng = np.random.default_rng(seed)
         self._telemetry_rng = np.random.default_rng([seed, 1])  # the sim thread's own stream
         self._stop = threading.Event()
@@ -370,7 +338,11 @@ class CrazyflieEmulator:
             return self.changed.wait_for(lambda: predicate(self), timeout=timeout_s)
 
     def flight_state(self) -> str:
-        """One word: disarmed | armed | flying-<mode> | landing."""
+        """One word: off (the STM powered down) | locked | disarmed | armed | flying-<mode> | landing."""
+        if not self.powered:
+            return "off"
+        if self.locked:
+            return "locked"
         if self.motors:
             if self.hl_plan is not None and self.hl_plan.land:
                 return "landing"
@@ -385,6 +357,77 @@ class CrazyflieEmulator:
             return (f"client {client} | {self.flight_state()} | pos {p[0]:+.2f} {p[1]:+.2f} {p[2]:+.2f} m | "
                     f"packets {c.packets} | garbage {c.garbage} | rejected {c.rejected} | "
                     f"foreign {c.foreign}")  # fmt: skip
+
+    # ------------------------------------------------------------------ power-on
+    def _boot(self, eeprom: bytearray | None) -> None:
+        """The firmware's state at power-on, with what its EEPROM holds applied (stored params, lighthouse
+        structs): disarmed (armed with ``auto_arm``), unlocked, motors off, no log blocks, trajectories or
+        plan, the high-level commander free, and the drone on the floor below where it is."""
+        self.powered = True
+        self.armed = self.auto_arm
+        # supervisor.c: an emergency stop, a setpoint watchdog cut or a disarm in flight locks the drone
+        # until a reboot (its state machine has no way out of Locked)
+        self.locked = False
+        self.estop_watchdog_s: float | None = None  # last emergency-stop watchdog notification [s]
+        self.motors = False
+        self.mode = "idle"  # idle | low | velocity | attitude | level | hl
+        self.target = np.zeros(3)
+        self.target_yaw_rad = 0.0
+        self.command_vel = np.zeros(3)  # velocity command [m/s, world] in velocity/attitude modes
+        self.command_acc = np.zeros(3)
+        self.command_z: float | None = None
+        self.command_yawrate = 0.0
+        # commander.c: a low-level setpoint (priority CRTP) outranks the high-level commander's (HIGHLEVEL)
+        # until a notify-setpoint-stop relaxes the priority; the high-level commands meanwhile change nothing
+        self.low_level_priority = False
+        self._hl_ignored_said = False
+        self.hl_plan: fc.Plan | None = None
+        self.hl_traj: tuple[fc.Trajectory | fc.CompressedTrajectory, float, float, np.ndarray, float, bool] | None
+        self.hl_traj = None
+        self.trajectories: dict[int, fc.Trajectory | fc.CompressedTrajectory] = {}
+        self.memories = fm.build_memories(self.decks, eeprom)
+        self.lighthouse_mem = next((m for m in self.memories if isinstance(m, fm.LighthouseMemory)), None)
+        if self.lighthouse_mem is not None:  # at boot the firmware reads what it stored into the lighthouse memory
+            for kind, structs in self.lighthouse_stored.items():
+                for bs, raw in structs.items():
+                    self.lighthouse_mem.set_struct(bs, kind == "calib", raw)
+        self.traj_memory = fm.memory_of(self.memories, fm.MEM_TYPE_TRAJ).data
+        self.eeprom = fm.memory_of(self.memories, fm.MEM_TYPE_EEPROM).data
+        self.last_setpoint_s = 0.0
+        self.last_extpose_s: float | None = None
+        self.extpose: tuple[float, ...] | None = None
+        self.params = {i: p.default for i, p in enumerate(toc.PARAM_TOC)}
+        for d in self.decks:
+            self.params[toc.param_index("deck", d)] = 1
+            if d in toc.COLOR_LED_DECKS:
+                self.params[toc.param_index("deckTest", d)] = toc.COLOR_LED_TESTS_PASSED
+        self.world.params = self._gains_at_power_on
+        self.blocks: dict[int, _LogBlock] = {}
+        for idx, value in self.stored.items():  # the firmware applies stored values at power-on
+            self._set_param(idx, value)
+        self._place_on_floor()
+
+    def _power(self, cmd: int, args: bytes) -> None:
+        """A power command to the nRF (cflib's ``PowerSwitch``): the STM powered down, booted or reset.
+
+        The nRF acknowledges each one (a null packet here, as cflib's link drivers wait for a packet).
+        A power-off of the whole platform powers the STM down; the emulated nRF stays up, so a later
+        power-on boots it (a real one would need its button). A reset into the bootloader is not
+        emulated: the firmware stays as it is.
+        """
+        if cmd in (crtp.POWER_ALL_OFF, crtp.POWER_STM_OFF) and self.powered:
+            self._cut("powered down")
+            self.powered, self.blocks = False, {}
+            self._print("SYS: STM powered down")
+        elif (cmd == crtp.POWER_STM_ON and not self.powered) or (cmd == crtp.POWER_RESET and args[:1] == b"\x01"):
+            self._cut("reboot")
+            self.drone_start_m = (float(self.world.pos[0, 0]), float(self.world.pos[0, 1]))
+            self._boot(bytearray(self.eeprom))
+            self.reboots += 1
+            self._print("SYS: rebooted")
+        elif cmd == crtp.POWER_RESET:
+            self._print("SYS: no bootloader emulated; the firmware keeps running")
+        self._send(crtp.LINKCTRL, crtp.LINK_BOOTLOADER, b"")
 
     # ------------------------------------------------------------------ persistent state
     def _load_state(self) -> tuple[bytearray | None, dict[int, float], dict[str, dict[int, bytes]]]:
@@ -611,6 +654,11 @@ class CrazyflieEmulator:
         port, ch, data = pk.port, pk.channel, pk.data
         if pk.null:
             return
+        if port == crtp.LINKCTRL and ch == crtp.LINK_BOOTLOADER and len(data) > 1 and data[0] == crtp.NRF_POWER:
+            self._power(data[1], data[2:])  # the nRF's, answered with the STM powered down too
+            return
+        if not self.powered:
+            return
         if port == crtp.LINKCTRL:
             if ch == crtp.LINK_ECHO:
                 self._send(crtp.LINKCTRL, ch, data)
@@ -707,7 +755,7 @@ class CrazyflieEmulator:
             "motor": [*pwm, *pwm],
             "pwm": list(pwm),
             "supervisor": [sup],
-            "sys": [int(self.armed), int(flying), 0],
+            "sys": [int(self.armed and not self.locked), int(flying), 0],
             "locSrv": list(self.extpose) if self.extpose else [0.0] * 7,
             "range": [max(0.0, pos[2]) * 1000, *[8000.0] * 5],  # nothing in reach: cflib's Multiranger reads None
             "controller": [thrust, rpy[0], -rpy[1], rpy[2], rpy[0], -rpy[1], rpy[2], *gyro],
@@ -817,7 +865,7 @@ class CrazyflieEmulator:
         self.params[idx] = value
         p = toc.PARAM_TOC[idx]
         if (p.group, p.name) == ("stabilizer", "stop") and value:
-            self._cut("stabilizer.stop")
+            self._lock("stabilizer.stop")  # the supervisor counts it as an emergency stop
         elif (p.group, p.name) == ("kalman", "resetEstimation") and value:
             self.params[idx] = 0  # the estimator resets at once, as the firmware clears the flag
         elif (p.group, p.name) == ("system", "arm"):
@@ -919,9 +967,10 @@ class CrazyflieEmulator:
             self.extpose, self.last_extpose_s = pose, self.now()
         elif ch == crtp.LOC_CH_GENERIC and data[0] == crtp.LOC_LH_PERSIST_DATA and len(data) >= 5:
             self._persist_lighthouse(*struct.unpack("<HH", data[1:5]))
-        elif ch == crtp.LOC_CH_GENERIC and data[0] in (crtp.LOC_EMERGENCY_STOP, crtp.LOC_EMERGENCY_STOP_WATCHDOG):
-            if data[0] == crtp.LOC_EMERGENCY_STOP:
-                self._emergency_stop()
+        elif ch == crtp.LOC_CH_GENERIC and data[0] == crtp.LOC_EMERGENCY_STOP:
+            self._emergency_stop()
+        elif ch == crtp.LOC_CH_GENERIC and data[0] == crtp.LOC_EMERGENCY_STOP_WATCHDOG:
+            self.estop_watchdog_s = self.now()
 
     def _persist_lighthouse(self, geo_mask: int, calib_mask: int) -> None:
         """Store the base stations the masks name (bit i: base station i), then answer as the firmware does.
@@ -938,15 +987,19 @@ class CrazyflieEmulator:
         self._send(crtp.LOCALIZATION, crtp.LOC_CH_GENERIC, bytes([crtp.LOC_LH_PERSIST_DATA, 1]))
 
     def _supervisor_bits(self) -> int:
-        # firmware supervisor.c: bit 0 can be armed, 1 armed, 2 auto arm, 3 can fly, 4 flying
-        return (1 | (int(self.armed) << 1) | (int(self.auto_arm) << 2) | (int(self.armed) << 3)
-                | (int(self.motors) << 4))  # fmt: skip
+        # firmware supervisor.c: bit 0 can be armed (pre-flight checks passed, not yet armed), 1 armed, 2 auto
+        # arm, 3 can fly (motors allowed), 4 flying, 6 locked; 5 tumbled, 7 crashed and 8-10 (the high-level
+        # commander's state) are not modelled
+        can_arm = not self.armed and not self.locked
+        can_fly = self.armed and not self.locked
+        return (int(can_arm) | (int(self.armed) << 1) | (int(self.auto_arm) << 2) | (int(can_fly) << 3)
+                | (int(self.motors) << 4) | (int(self.locked) << 6))  # fmt: skip
 
     def _handle_supervisor(self, ch: int, data: bytes) -> None:
         cmd = data[0]
         if ch == crtp.SUP_CH_COMMAND and cmd == crtp.SUP_ARM:
-            self._arm(bool(data[1]))
-            self._send(crtp.SUPERVISOR, ch, bytes([cmd | 0x80, 1, int(self.armed)]))
+            ok = self._arm(bool(data[1]))
+            self._send(crtp.SUPERVISOR, ch, bytes([cmd | 0x80, int(ok), int(self.armed)]))
         elif ch == crtp.SUP_CH_COMMAND and cmd == crtp.SUP_RECOVER:
             recovered = not self.motors
             if recovered:  # as a person would: set the drone upright on the floor where it lies
@@ -955,17 +1008,35 @@ class CrazyflieEmulator:
             self._send(crtp.SUPERVISOR, ch, bytes([cmd | 0x80, 1, int(recovered)]))
         elif ch == crtp.SUP_CH_COMMAND and cmd == crtp.SUP_EMERGENCY_STOP:
             self._emergency_stop()
+        elif ch == crtp.SUP_CH_COMMAND and cmd == crtp.SUP_EMERGENCY_STOP_WATCHDOG:
+            self.estop_watchdog_s = self.now()
         elif ch == crtp.SUP_CH_INFO and cmd == crtp.SUP_GET_STATE:
             self._send(crtp.SUPERVISOR, ch, bytes([cmd | 0x80]) + struct.pack("<H", self._supervisor_bits()))
 
-    def _arm(self, arm: bool) -> None:
-        self.armed = arm
-        if not arm:
-            self._cut("disarmed")
+    def _arm(self, arm: bool) -> bool:
+        """An arming request; False where the supervisor refuses it (a locked drone cannot be armed)."""
+        if arm:
+            if not self.locked:
+                self.armed = True
+            return not self.locked
+        if self.motors:  # supervisor_state_machine.c: disarmed while flying is a free fall, then locked
+            self._lock("disarmed in flight")
+            return True
+        self._cut("disarmed")
+        # with auto-arm the supervisor's next pass finds the pre-flight checks passed and arms again
+        self.armed = self.auto_arm and not self.locked
+        return True
 
-    def _emergency_stop(self) -> None:
-        self._cut("emergency stop")
+    def _emergency_stop(self, why: str = "emergency stop") -> None:
+        self._lock(why)
+
+    def _lock(self, why: str) -> None:
+        """Motors off and the drone locked until a reboot, as the firmware's supervisor leaves it."""
+        self._cut(why)
         self.armed = False
+        if not self.locked:
+            self.locked = True
+            self._print(f"SUP: locked ({why}), reboot required")
 
     # ------------------------------------------------------------------ commander
     def _clip_target(self, pos: np.ndarray) -> np.ndarray:
@@ -981,7 +1052,7 @@ class CrazyflieEmulator:
         return clipped
 
     def _start_motors(self) -> bool:
-        if not self.armed or self._param("stabilizer", "stop"):
+        if not self.armed or self.locked or self._param("stabilizer", "stop"):
             return False
         if not self.motors:
             self.target = self.world.pos[0].copy()
@@ -1211,12 +1282,16 @@ class CrazyflieEmulator:
 
     def _firmware_tick(self, dt: float) -> None:
         now = self.now()
+        if not self.powered:
+            return
+        if self.estop_watchdog_s is not None and now - self.estop_watchdog_s > ESTOP_WATCHDOG_S and not self.locked:
+            self._emergency_stop("emergency stop watchdog, 1 s without a notification")
         if self.mode == "hl":
             self._tick_high_level(now)
         elif self.mode in ("low", "level", "velocity", "attitude") and self.motors:
             silent = now - self.last_setpoint_s
-            if silent > CUT_AFTER_S:
-                self._cut("setpoint watchdog, 2 s without setpoints")
+            if silent > CUT_AFTER_S:  # in flight the supervisor then locks the drone (free fall, locked)
+                self._lock("setpoint watchdog, 2 s without setpoints")
             elif silent > LEVEL_AFTER_S and self.mode != "level":
                 self._print("CMDR: no setpoint for 0.5 s, holding")
                 self._hold_here("level")
