@@ -346,6 +346,14 @@ def test_a_truncated_gzip_is_bad_input(tmp_path):
     assert "cannot read" in str(_raises_naming(path).value)
 
 
+def test_a_gzip_with_corrupt_deflate_data_is_bad_input(tmp_path):
+    raw = bytearray((DATA / f"{CIRCLE}.csv.gz").read_bytes())
+    raw[2000:2100] = bytes(b ^ 0x55 for b in raw[2000:2100])  # zlib.error, not an OSError, from inside the stream
+    path = tmp_path / "corrupt.csv.gz"
+    path.write_bytes(bytes(raw))
+    assert "cannot read" in str(_raises_naming(path).value)
+
+
 def test_a_file_that_is_not_gzip_is_bad_input(tmp_path):
     path = tmp_path / "plain.csv.gz"
     path.write_text("t,px\n0,1\n")

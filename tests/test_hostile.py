@@ -23,6 +23,7 @@ from pathlib import Path
 
 import forked_cli
 import numpy as np
+import pandas as pd
 import pytest
 from safetensors.numpy import save_file
 from signalled import signal_on_line
@@ -148,6 +149,8 @@ BAD_YAML: dict[str, tuple[bytes, str]] = {
     "python_tag": (b'x: !!python/object/apply:os.system ["echo pwned"]\n', ""),
     "nul_bytes": (b"name: a\x00b\n", ""),
     "tab_indent": (b"env:\n\tphysics_hz: 240\n", ""),
+    "huge_integer": (b"seed: " + b"1" * 4301 + b"\n", "digits"),  # Python converts at most 4300
+    "merge_key": (b"seed: 1\n<<: {seed: 7}\n", "merge"),  # would slip a second seed past the duplicate check
 }
 
 
@@ -469,6 +472,29 @@ def _mutate(run: Path, how: str) -> None:
         np.savez(run / "spl" / "traces.npz", **d)
     elif how == "traces_pickle":
         np.savez(run / "spl" / "traces.npz", pos=np.array([{"a": 1}], dtype=object))
+    elif how in ("run_json_guidance_text", "run_json_seed_overflow", "run_json_zero_residual_text"):
+        text = (run / "run.json").read_text()
+        meta = json.loads(text)
+        if how == "run_json_guidance_text":
+            meta["guidance_changes"] = "abc"
+        elif how == "run_json_zero_residual_text":
+            meta["zero_residual"] = "yes"
+        text = json.dumps(meta)
+        if how == "run_json_seed_overflow":
+            text = text.replace('"seed": 1', '"seed": 1e999')  # json reads it as inf
+        (run / "run.json").write_text(text)
+    elif how in ("csv_offset_huge", "csv_offset_bool", "csv_fraction_50", "csv_column_twice"):
+        df = pd.read_csv(csv)
+        if how == "csv_offset_huge":
+            df.loc[0, "touchdown_offset_cm"] = 1e308
+        elif how == "csv_offset_bool":
+            df["touchdown_offset_cm"] = df["touchdown_offset_cm"].notna()
+        elif how == "csv_fraction_50":
+            df.loc[0, "wind_fraction"] = 50.0
+        else:
+            df.insert(len(df.columns), "seed ", df["seed"])
+        text = df.to_csv(index=False)
+        csv.write_text(text.replace(",seed \n", ",seed\n", 1) if how == "csv_column_twice" else text)
     elif how == "scenario_folder_missing":
         shutil.rmtree(run / "spl")
     elif how == "profile_missing":
@@ -480,7 +506,9 @@ def _mutate(run: Path, how: str) -> None:
 RUN_DAMAGE = ["empty_folder", "no_run_json", "run_json_empty", "run_json_garbage", "run_json_list", "run_json_nan",
               "run_json_more_episodes", "run_json_is_folder", "csv_missing", "csv_empty", "csv_header_only",
               "csv_truncated", "csv_text_in_numbers", "csv_binary", "csv_is_folder", "summary_missing", "summary_nan",
-              "summary_garbage", "scenario_folder_missing"]  # fmt: skip
+              "summary_garbage", "scenario_folder_missing", "run_json_guidance_text", "run_json_seed_overflow",
+              "run_json_zero_residual_text", "csv_offset_huge", "csv_offset_bool", "csv_fraction_50",
+              "csv_column_twice"]  # fmt: skip
 TRACE_DAMAGE = ["profile_missing", "traces_missing", "traces_garbage", "traces_wrong_shape", "traces_pickle"]
 
 
@@ -517,6 +545,35 @@ def test_report_and_replay_on_something_that_is_not_a_run(tmp_path, command, wha
         target.mkdir()
     args = ["report", target, "--out", "o"] if command == "report" else ["replay", target, "--scenario", "spl"]
     refused(tmp_path, args, ("thing",))
+
+
+@pytest.mark.parametrize("out", ["the_run", "its_parent"])
+def test_report_into_the_run_it_reads_is_refused_even_with_force(tmp_path, run_copy, out):
+    """--force removes what the folder's manifest lists: in the run's own folder, the run itself."""
+    target = run_copy if out == "the_run" else run_copy.parent
+    refused(tmp_path, ["report", run_copy, "--out", target, "--force"], ("--out", "input folder"), keep=run_copy)
+
+
+def test_a_named_pipe_as_an_output_folders_manifest_is_refused_not_waited_on(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    os.mkfifo(out / ".tornado-output.json")
+    for force in ([], ["--force"]):
+        refused(tmp_path, ["eval", "--scenario", "spl", "--episodes", "2", "--out", out, *force],
+                (".tornado-output.json", "not a regular file"), absent=())  # fmt: skip
+
+
+@pytest.mark.parametrize("how", ["fifo", "steps_inf", "steps_text", "steps_fraction", "reward_bool"])
+def test_report_on_a_damaged_training_log(tmp_path, how):
+    run = tmp_path / "train"
+    run.mkdir()
+    progress = run / "progress.csv"
+    rows = {"steps_inf": "inf,,", "steps_text": "abc,,", "steps_fraction": "10.5,-3.0,40", "reward_bool": "100,True,40"}
+    if how == "fifo":
+        os.mkfifo(progress)
+    else:
+        progress.write_text(f"steps,mean_reward,mean_length\n{rows[how]}\n")
+    refused(tmp_path, ["report", run, "--out", "o"], ("progress.csv",))
 
 
 def test_report_given_the_same_run_twice(tmp_path, run_copy):

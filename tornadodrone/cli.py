@@ -29,7 +29,7 @@ from typer.core import TyperGroup
 
 import tornadodrone
 from tornadodrone.errors import BadInputError, ExitCode, TornadoError, raise_interrupt
-from tornadodrone.outdir import prepare_output_folder, release_folders, run_entries
+from tornadodrone.outdir import prepare_output_folder, refuse_output_over_inputs, release_folders, run_entries
 from tornadodrone.profiles import (
     DRY_RUN_MOCAP,
     MAX_EPISODES,
@@ -695,6 +695,7 @@ def report(
     from tornadodrone.report.sweep import build_sweep_report, is_sweep_folder
 
     owned = output_entries()
+    refuse_output_over_inputs(out, runs)
     if out.exists() and (not out.is_dir() or (not force and any(out.iterdir()))):
         prepare_output_folder(out, force, owned=owned)  # refuses (a file, or an old report) untouched
     if len(runs) == 1 and is_sweep_folder(runs[0]):  # a `tornado sweep` folder

@@ -9,6 +9,7 @@ instead, as the YAML reader caps its nesting (``profiles.MAX_YAML_DEPTH``).
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 MAX_JSON_DEPTH = 32  # nested lists and objects
@@ -25,19 +26,32 @@ def depth(value: Any) -> int:
     return deepest
 
 
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e999: no number we write, and inf where a reader expects a measurement
+        raise ValueError(f"number {text[:20]} out of range")
+    return value
+
+
 def loads(text: str | bytes, **kwargs: Any) -> Any:
-    """``json.loads(text, **kwargs)``, refusing nesting deeper than :data:`MAX_JSON_DEPTH`.
+    """``json.loads(text, **kwargs)``, refusing nesting deeper than :data:`MAX_JSON_DEPTH` and numbers
+    that overflow a float (``1e999``) or exceed Python's integer digit limit.
 
     Raises:
-        json.JSONDecodeError: malformed JSON, or nested too deeply (a ``ValueError``, so a reader's
-            existing handler for bad JSON names the file).
+        json.JSONDecodeError: malformed JSON, nested too deeply or a number out of range (a ``ValueError``,
+            so a reader's existing handler for bad JSON names the file).
     """
+    doc = text if isinstance(text, str) else ""
+    kwargs.setdefault("parse_float", _finite_float)
     try:
         value = json.loads(text, **kwargs)
         too_deep = depth(value) > MAX_JSON_DEPTH
     except RecursionError:  # the parser's own stack ran out first
         too_deep = True
+    except json.JSONDecodeError:
+        raise
+    except ValueError as exc:  # an overflowing float, an integer of over 4300 digits
+        raise json.JSONDecodeError(str(exc).splitlines()[0][:80], doc, 0) from None
     if too_deep:
-        doc = text if isinstance(text, str) else ""
         raise json.JSONDecodeError(f"nested deeper than {MAX_JSON_DEPTH} levels", doc, 0)
     return value

@@ -71,8 +71,22 @@ def run_entries(scenario_dirs: Iterable[str]) -> list[str]:
     return ["run.json", *scenario_dirs]
 
 
+def refuse_output_over_inputs(out: Path, inputs: Iterable[Path], option: str = "--out") -> None:
+    """Raise :class:`BadInputError` when ``out`` is one of ``inputs`` or holds one: with ``--force`` the
+    folder's manifest would name the input's own files (an eval's ``run.json`` and scenario folders) for removal,
+    and without it the output would mix into the input."""
+    target = Path(out).resolve()
+    for folder in inputs:
+        src = Path(folder).resolve()
+        if src == target or target in src.parents:
+            raise BadInputError(f"{option} {out}: {'is' if src == target else 'holds'} the input folder {folder}; "
+                                f"choose another {option}")  # fmt: skip
+
+
 def _recorded(path: Path) -> set[str]:
     """The entry names the folder's manifest lists (empty when there is none or it is not ours)."""
+    if not (path / MANIFEST).is_file():  # a FIFO would block the read; a folder is not ours either
+        return set()
     try:
         data = jsonfile.loads((path / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError, RecursionError):
@@ -129,6 +143,10 @@ def prepare_output_folder(
                         shutil.rmtree(entry)
                     elif entry.exists() or entry.is_symlink():
                         entry.unlink()
+        manifest = path / MANIFEST
+        if owned is not None and (manifest.is_symlink() or (manifest.exists() and not manifest.is_file())):
+            raise BadInputError(f"{manifest}: not a regular file (a FIFO, folder or link would block or redirect "
+                                "the write); move it away or choose another --out")  # fmt: skip
         if owned is not None:
             (path / MANIFEST).write_text(json.dumps({"entries": owned}, indent=1) + "\n", encoding="utf-8")
     except OSError as exc:

@@ -873,6 +873,8 @@ def _check_events(text: str) -> None:
         if isinstance(event, yaml.ScalarEvent | yaml.MappingStartEvent | yaml.SequenceStartEvent) and top is not None:
             keys, is_key = top
             if is_key and isinstance(event, yaml.ScalarEvent):
+                if event.value == "<<" and event.implicit[0]:  # a plain << merges a mapping past the duplicate check
+                    raise _YamlRefused("YAML merge keys (<<) are not allowed in a profile", event.start_mark)
                 if event.value in keys:  # PyYAML would keep the last silently; a profile means one of them
                     raise _YamlRefused(f"duplicate key {_one_line(event.value, 40)!r}", event.start_mark)
                 keys.add(event.value)
@@ -971,6 +973,9 @@ def parse_yaml_text(text: str, source: str = "<profile>") -> Any:
         raise ProfileError(f"{source}: not valid YAML{where}{why}") from None
     except RecursionError:
         raise ProfileError(f"{source}: not valid YAML: nested too deeply") from None
+    except ValueError as exc:  # Python refuses to convert an integer of over 4300 digits
+        why = "a number of more digits than Python converts" if "digits" in str(exc) else _one_line(str(exc), 80)
+        raise ProfileError(f"{source}: not valid YAML: {why}") from None
 
 
 def parse_profile_text(text: str, source: str = "<profile>") -> Profile:

@@ -19,6 +19,7 @@ numbers belong; traces.npz has every key with its shape. A folder that fails rai
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -53,6 +54,18 @@ EPISODE_COLUMNS: dict[str, str] = {
     "wind_fraction": "[1] fraction of active steps with wind force above metrics.WIND_THRESHOLD_N",
 }
 TEXT_COLUMNS = ("outcome", "crash")
+# What a measured value can be (inclusive, up to rounding); a value outside is not a measurement of an episode.
+VALUE_RANGES: dict[str, tuple[float, float]] = {
+    "touchdown_offset_cm": (0.0, 1e5),  # a distance; 1 km is no arena's
+    "rest_offset_cm": (0.0, 1e5),
+    "touchdown_speed_mps": (0.0, 1e3),
+    "touchdown_vz_mps": (-1e3, 1e3),
+    "touchdown_tilt_deg": (0.0, 180.0),
+    "time_to_land_s": (0.0, 1e6),
+    "velocity_correlation": (-1.0, 1.0),
+    "velocity_snap_mps": (0.0, 1e3),
+    "wind_fraction": (0.0, 1.0),
+}
 # Columns a run folder written before they existed may lack: read as empty.
 OPTIONAL_COLUMNS = ("rest_offset_cm",)
 OUTCOMES = ("success", "crash", "timeout")
@@ -344,12 +357,24 @@ def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
     missing = [c for c in EPISODE_COLUMNS if c not in df.columns]
     if missing:
         raise RunFolderError(f"{path}: missing columns {', '.join(missing)}")
-    bad = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS and not pd.api.types.is_numeric_dtype(df[c])]
+    header = next(csv.reader([path.open(encoding="utf-8", errors="replace").readline()]), [])
+    twice = sorted({c for c in header if header.count(c) > 1})
+    if twice:  # pandas would rename the second and read the first
+        raise RunFolderError(f"{path}: column {', '.join(twice)} appears twice in the header")
+    bad = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS
+           and (not pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c]))]  # fmt: skip
     if bad:
         raise RunFolderError(f"{path}: non-numeric values in {', '.join(bad)}")
     infinite = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS and np.isinf(df[c].to_numpy(float)).any()]
     if infinite:  # an empty cell (NaN) means "none"; no measurement is infinite
         raise RunFolderError(f"{path}: infinite values in {', '.join(infinite)}")
+    for c, (lo, hi) in VALUE_RANGES.items():
+        v = df[c].to_numpy(float)
+        tol = 1e-6 * max(1.0, abs(lo), abs(hi))  # a correlation computed as 1.0000000002 is still 1
+        outside = np.flatnonzero((v < lo - tol) | (v > hi + tol))  # NaN (none) compares False
+        if outside.size:
+            row = int(outside[0])
+            raise RunFolderError(f"{path}: {c} reads {v[row]:.6g} in row {row + 1}, outside {lo:g} to {hi:g}")
     if not set(df["outcome"].dropna()) <= set(OUTCOMES):
         raise RunFolderError(f"{path}: outcome must be success, crash or timeout")
     if expected_rows is not None and len(df) != expected_rows:
@@ -388,6 +413,11 @@ def read_run(folder: Path) -> RunFolder:
             raise RunFolderError(f"{path}: {problem}")
     if len({scenario_dirname(n) for n in names}) != len(names):
         raise RunFolderError(f"{path}: two scenarios share a folder name")
+    changes = meta.get("guidance_changes")
+    if changes is not None and not (isinstance(changes, dict) and all(isinstance(k, str) for k in changes)):
+        raise RunFolderError(f"{path}: 'guidance_changes' must map guidance fields to their values")
+    if not isinstance(meta.get("zero_residual", False), bool):
+        raise RunFolderError(f"{path}: 'zero_residual' must be true or false")
     counts = _episode_counts(meta, names, path)
     run = RunFolder(folder, meta)
     for name in names:

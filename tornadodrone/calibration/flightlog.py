@@ -28,6 +28,7 @@ Every figure is SI (m, s, m/s, V). Phases of a flight, as :func:`flight_metrics`
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -241,7 +242,7 @@ def read_flight(path: Path | str) -> pd.DataFrame:
                          nrows=MAX_ROWS + 1)  # fmt: skip
     except pd.errors.EmptyDataError:
         raise BadInputError(f"{where}: empty file") from None
-    except (OSError, EOFError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+    except (OSError, EOFError, ValueError, UnicodeDecodeError, zlib.error, pd.errors.ParserError) as exc:
         raise BadInputError(f"{where}: cannot read it as CSV ({_one_line(exc)})") from None
     if len(df) > MAX_ROWS:
         raise BadInputError(f"{where}: more than {MAX_ROWS} rows: not one flight")
