@@ -616,6 +616,8 @@ def _policy(tmp: Path, how: str) -> Path:
         os.mkfifo(p)
     elif how == "scale_nan":
         actor_file(p, {"action_scale_m": "nan"})
+    elif how == "scale_underscore":  # Python's float reads "0_1" as 1.0
+        actor_file(p, {"action_scale_m": "0_1"})
     elif how == "policy_hz_zero":
         actor_file(p, {"policy_hz": "0"})
     elif how == "no_metadata":
@@ -631,7 +633,7 @@ def _policy(tmp: Path, how: str) -> Path:
 
 POLICY_DAMAGE = ["folder", "empty", "truncated", "huge_metadata", "header_claims_huge", "bool_weights",
                  "int8_weights", "float16_inf", "text_file", "pickle", "torch_checkpoint", "missing", "fifo",
-                 "scale_nan", "policy_hz_zero", "no_metadata"]  # fmt: skip
+                 "scale_nan", "scale_underscore", "policy_hz_zero", "no_metadata"]  # fmt: skip
 
 
 @pytest.mark.parametrize("how", POLICY_DAMAGE)

@@ -10,6 +10,7 @@ reads (and requires) what the actor was trained with.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -155,6 +156,15 @@ def _one_line(text: str, limit: int = 100) -> str:
     return clean if len(clean) <= limit else clean[: limit - 3] + "..."
 
 
+_DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")  # as str(float) writes it: no "_", "inf", " "
+
+
+def meta_float(text: str) -> float:
+    """A metadata number as we write it (``str(float)``), NaN for anything else: Python's ``float`` also
+    reads ``"0_1"`` as 1.0 and ``" 1"`` as 1.0, which no export writes."""
+    return float(text) if _DECIMAL.fullmatch(text) else float("nan")
+
+
 def _meta_int(meta: dict[str, str], key: str, lo: int, hi: int) -> int:
     text = meta.get(key)
     if text is None:
@@ -180,10 +190,7 @@ def _check_meta(meta: dict[str, str]) -> None:
     _meta_int(meta, "policy_hz", 1, MAX_RATE_HZ)
     if "action_scale_m" not in meta:
         raise PolicyError("metadata lacks action_scale_m")
-    try:
-        scale = float(meta["action_scale_m"])
-    except ValueError:
-        scale = float("nan")
+    scale = meta_float(meta["action_scale_m"])
     if not 0 < scale <= 1:  # also false for NaN
         raise PolicyError(f"metadata action_scale_m must be in (0, 1] m, got {_one_line(meta['action_scale_m'], 40)!r}")
     try:

@@ -37,7 +37,7 @@ from pydantic import ValidationError
 from tornadodrone import jsonfile
 from tornadodrone.env.action import PadTurnMemory, action_target
 from tornadodrone.env.observation import OBS_DIM, OBS_LAYOUT, Measurement, normalise
-from tornadodrone.policy.actor import MlpActor, PolicyError
+from tornadodrone.policy.actor import MlpActor, PolicyError, meta_float
 from tornadodrone.profiles import (
     ActionMode,
     GuidanceConfig,
@@ -68,7 +68,7 @@ def _number(meta: dict[str, str], key: str, source: str, kind: type) -> Any:
     if key not in meta:
         raise PolicyError(f"{source}: metadata lacks {key} (export the actor with `tornado train`)")
     try:
-        value = kind(meta[key])
+        value = meta_float(meta[key]) if kind is float else kind(meta[key])
     except ValueError:
         raise PolicyError(f"{source}: metadata {key} {meta[key]!r} is not a number") from None
     if not math.isfinite(value) or value <= 0:
