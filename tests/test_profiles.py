@@ -74,3 +74,17 @@ def test_a_vrpn_dry_run_needs_noise_on_its_poses():
     vrpn["mocap"]["noise_m"] = 0.0
     with pytest.raises(ValidationError, match="a VRPN dry run needs mocap.noise_m above 0"):
         FlightConfig.model_validate(vrpn)
+
+
+def test_emulate_publishing_vrpn_needs_noise_on_its_poses_from_the_profile_or_with_the_vrpn_option(tmp_path):
+    from tornadodrone.link.emulate import load_emulate_config
+
+    quiet = tmp_path / "quiet.yaml"
+    quiet.write_text("emulate:\n  vrpn: {noise_m: 0.0}\n")
+    assert load_emulate_config(quiet, {}).vrpn.noise_m == 0.0  # not publishing: nothing to repeat
+    with pytest.raises(ProfileError, match="emulate.vrpn: noise_m must be above 0 with VRPN on"):
+        load_emulate_config(quiet, {}, vrpn=True)  # tornado emulate --vrpn
+    quiet.write_text("emulate:\n  vrpn: {noise_m: 0.0, enabled: true}\n")
+    with pytest.raises(ProfileError, match="noise_m must be above 0"):
+        load_emulate_config(quiet, {})
+    assert load_emulate_config(None, {}, vrpn=True).vrpn.enabled  # the defaults publish with noise

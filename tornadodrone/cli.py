@@ -888,11 +888,9 @@ def emulate(
         pad = True  # asking for a scenario's world asks for its pad
     overrides = {"port": port, "scenario": scenario, "controller": controller, "pad": pad}
     try:
-        cfg = load_emulate_config(resolve_profile(profile, "flight"), overrides)
+        cfg = load_emulate_config(resolve_profile(profile, "flight"), overrides, vrpn=vrpn)
         if deck:
             cfg = cfg.model_copy(update={"decks": tuple(dict.fromkeys([*cfg.decks, *deck]))})
-        if vrpn:
-            cfg = cfg.model_copy(update={"vrpn": cfg.vrpn.model_copy(update={"enabled": True})})
         code = serve(cfg, state_path=state)
     except ProfileError as exc:
         _fail(str(exc))

@@ -791,6 +791,13 @@ class EmulateVrpnConfig(_Strict):
     rate_hz: float = Field(100.0, gt=0, le=MAX_RATE_HZ, description="pose rate")
     noise_m: Distance = Field(0.001, description="position noise sigma")
 
+    @model_validator(mode="after")
+    def _noisy(self) -> EmulateVrpnConfig:
+        if self.enabled and self.noise_m == 0:
+            raise ValueError("noise_m must be above 0 with VRPN on: the drone at rest would repeat its pose bit for "
+                             "bit, which tornado fly takes for a frozen tracker")  # fmt: skip
+        return self
+
 
 class EmulateConfig(_Strict):
     """``tornado emulate``: one emulated Crazyflie that unmodified cflib programs fly."""

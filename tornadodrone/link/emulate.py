@@ -27,8 +27,9 @@ from tornadodrone.profiles import (
 READY_PREFIX = "ready: "  # the line tests and scripts wait for: "ready: udp://HOST:PORT"
 
 
-def load_emulate_config(path: str | Path | None, overrides: dict[str, Any]) -> EmulateConfig:
-    """The ``emulate`` section of the profile at ``path`` (defaults if None), with ``overrides`` applied."""
+def load_emulate_config(path: str | Path | None, overrides: dict[str, Any], vrpn: bool = False) -> EmulateConfig:
+    """The ``emulate`` section of the profile at ``path`` (defaults if None), with ``overrides`` applied and,
+    with ``vrpn``, its VRPN publishing on; validated as a whole."""
     data: dict[str, Any] = {}
     source = "<defaults>"
     if path is not None:
@@ -36,6 +37,8 @@ def load_emulate_config(path: str | Path | None, overrides: dict[str, Any]) -> E
         data = prof.emulate.model_dump(mode="json") if prof.emulate is not None else {}
         source = str(path)
     data.update({k: v for k, v in overrides.items() if v is not None})
+    if vrpn:
+        data["vrpn"] = {**data.get("vrpn", {}), "enabled": True}
     cfg = parse_profile({"emulate": data}, source).emulate  # raises ProfileError naming the field
     if len(resolve_scenarios(cfg.scenario)) != 1:  # raises ProfileError naming an unknown scenario
         raise ProfileError(f"{source}: emulate.scenario: one scenario, not {cfg.scenario!r}")
