@@ -483,6 +483,9 @@ def _mutate(run: Path, how: str) -> None:
         if how == "run_json_seed_overflow":
             text = text.replace('"seed": 1', '"seed": 1e999')  # json reads it as inf
         (run / "run.json").write_text(text)
+    elif how == "csv_short_row":
+        lines = csv.read_text().splitlines()
+        csv.write_text("\n".join([lines[0], lines[1].rsplit(",", 3)[0], *lines[2:]]) + "\n")
     elif how in ("csv_offset_huge", "csv_offset_bool", "csv_fraction_50", "csv_column_twice"):
         df = pd.read_csv(csv)
         if how == "csv_offset_huge":
@@ -508,7 +511,7 @@ RUN_DAMAGE = ["empty_folder", "no_run_json", "run_json_empty", "run_json_garbage
               "csv_truncated", "csv_text_in_numbers", "csv_binary", "csv_is_folder", "summary_missing", "summary_nan",
               "summary_garbage", "scenario_folder_missing", "run_json_guidance_text", "run_json_seed_overflow",
               "run_json_zero_residual_text", "csv_offset_huge", "csv_offset_bool", "csv_fraction_50",
-              "csv_column_twice"]  # fmt: skip
+              "csv_column_twice", "csv_short_row"]  # fmt: skip
 TRACE_DAMAGE = ["profile_missing", "traces_missing", "traces_garbage", "traces_wrong_shape", "traces_pickle"]
 
 

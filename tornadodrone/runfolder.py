@@ -357,10 +357,15 @@ def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
     missing = [c for c in EPISODE_COLUMNS if c not in df.columns]
     if missing:
         raise RunFolderError(f"{path}: missing columns {', '.join(missing)}")
-    header = next(csv.reader([path.open(encoding="utf-8", errors="replace").readline()]), [])
-    twice = sorted({c for c in header if header.count(c) > 1})
-    if twice:  # pandas would rename the second and read the first
-        raise RunFolderError(f"{path}: column {', '.join(twice)} appears twice in the header")
+    with path.open(encoding="utf-8", errors="replace", newline="") as f:
+        rows = csv.reader(f)
+        header = next(rows, [])
+        twice = sorted({c for c in header if header.count(c) > 1})
+        if twice:  # pandas would rename the second and read the first
+            raise RunFolderError(f"{path}: column {', '.join(twice)} appears twice in the header")
+        for k, row in enumerate(rows, start=1):
+            if len(row) != len(header):  # pandas would fill a short row's missing cells with "none"
+                raise RunFolderError(f"{path}: row {k} has {len(row)} cells, the header {len(header)}")
     bad = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS
            and (not pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c]))]  # fmt: skip
     if bad:
