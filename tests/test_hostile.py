@@ -19,12 +19,14 @@ import signal
 import socket
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import forked_cli
 import numpy as np
 import pandas as pd
 import pytest
+from safetensors import safe_open
 from safetensors.numpy import save_file
 from signalled import signal_on_line
 from typer.testing import CliRunner
@@ -632,6 +634,21 @@ def _policy(tmp: Path, how: str) -> Path:
     else:  # pragma: no cover
         raise AssertionError(how)
     return p
+
+
+def test_a_float16_actor_loads_without_a_numpy_warning(tmp_path):
+    from safetensors.numpy import load_file
+
+    from tornadodrone.policy import MlpActor
+
+    p = actor_file(tmp_path / "f16.safetensors")
+    with safe_open(str(p), "numpy") as f:
+        meta = f.metadata()
+    save_file({k: v.astype(np.float16) for k, v in load_file(str(p)).items()}, str(p), metadata=meta)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's "overflow encountered in cast" comparing with the 1e6 bound
+        actor = MlpActor.load(p)
+    assert actor.weights[0][0].dtype == np.float32  # computed in float32, as every actor
 
 
 POLICY_DAMAGE = ["folder", "empty", "truncated", "huge_metadata", "header_claims_huge", "bool_weights",

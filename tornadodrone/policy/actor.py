@@ -224,7 +224,7 @@ def _layers(tensors: dict[str, np.ndarray]) -> list[tuple[np.ndarray, np.ndarray
             raise PolicyError(f"layer{k} input {w.shape[1]} does not match the previous output")
         if not (np.isfinite(w).all() and np.isfinite(b).all()):
             raise PolicyError(f"layer{k} contains NaN or inf")
-        if max(np.abs(w).max(), np.abs(b).max()) > MAX_ABS_WEIGHT:
+        if max(float(np.abs(w).max()), float(np.abs(b).max())) > MAX_ABS_WEIGHT:  # as floats: 1e6 overflows f16
             raise PolicyError(f"layer{k} has weights beyond +-{MAX_ABS_WEIGHT:g}")
         weights.append((w, b))
     return weights
