@@ -224,7 +224,7 @@ class LockedEmulator(RecordingEmulator):
 
     def __init__(self, *args, **kw) -> None:
         super().__init__(*args, **kw)
-        self._emergency_stop()
+        self._lock("emergency stop")
 
 
 def test_a_locked_crazyflie_is_refused_before_arming_and_the_log_is_written(actor, tmp_path, recording, monkeypatch):

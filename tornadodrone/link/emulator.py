@@ -380,7 +380,7 @@ class CrazyflieEmulator:
         # commander.c: a low-level setpoint (priority CRTP) outranks the high-level commander's (HIGHLEVEL)
         # until a notify-setpoint-stop relaxes the priority; the high-level commands meanwhile change nothing
         self.low_level_priority = False
-        self._hl_ignored_said = False
+        self._hl_ignored_said = False  # the console has said a high-level command was ignored
         self.hl_plan: fc.Plan | None = None
         self.hl_traj: tuple[fc.Trajectory | fc.CompressedTrajectory, float, float, np.ndarray, float, bool] | None
         self.hl_traj = None
@@ -642,7 +642,7 @@ class CrazyflieEmulator:
         # cflib's close_link ends every session with a zero rpyt setpoint, a low-level one; a new session
         # starts with the priority relaxed so that its high-level commands are obeyed (our choice: the
         # firmware keeps the priority until a notify-setpoint-stop or a reboot)
-        self.low_level_priority, self._hl_ignored_said = False, False
+        self._relax_priority()
         self.blocks.clear()
         self.counters.links += 1
         self.last_rx_s = self.now()
@@ -676,7 +676,7 @@ class CrazyflieEmulator:
             if ch == 0:
                 self._apply(fc.decode_generic(data, self._param("posCtlPid", "thrustBase")))
             elif ch == 1 and data[0] == crtp.META_NOTIFY_SETPOINT_STOP:
-                self.low_level_priority, self._hl_ignored_said = False, False
+                self._relax_priority()
                 self._hold_here("hl")  # the high-level commander takes over where the drone is
         elif port == crtp.COMMANDER and ch == 0:
             self._apply(fc.decode_rpyt(data, self._param("posCtlPid", "thrustBase")))
@@ -755,7 +755,7 @@ class CrazyflieEmulator:
             "motor": [*pwm, *pwm],
             "pwm": list(pwm),
             "supervisor": [sup],
-            "sys": [int(self.armed and not self.locked), int(flying), 0],
+            "sys": [int(self.armed), int(flying), 0],
             "locSrv": list(self.extpose) if self.extpose else [0.0] * 7,
             "range": [max(0.0, pos[2]) * 1000, *[8000.0] * 5],  # nothing in reach: cflib's Multiranger reads None
             "controller": [thrust, rpy[0], -rpy[1], rpy[2], rpy[0], -rpy[1], rpy[2], *gyro],
@@ -968,7 +968,7 @@ class CrazyflieEmulator:
         elif ch == crtp.LOC_CH_GENERIC and data[0] == crtp.LOC_LH_PERSIST_DATA and len(data) >= 5:
             self._persist_lighthouse(*struct.unpack("<HH", data[1:5]))
         elif ch == crtp.LOC_CH_GENERIC and data[0] == crtp.LOC_EMERGENCY_STOP:
-            self._emergency_stop()
+            self._lock("emergency stop")
         elif ch == crtp.LOC_CH_GENERIC and data[0] == crtp.LOC_EMERGENCY_STOP_WATCHDOG:
             self.estop_watchdog_s = self.now()
 
@@ -990,9 +990,8 @@ class CrazyflieEmulator:
         # firmware supervisor.c: bit 0 can be armed (pre-flight checks passed, not yet armed), 1 armed, 2 auto
         # arm, 3 can fly (motors allowed), 4 flying, 6 locked; 5 tumbled, 7 crashed and 8-10 (the high-level
         # commander's state) are not modelled
-        can_arm = not self.armed and not self.locked
-        can_fly = self.armed and not self.locked
-        return (int(can_arm) | (int(self.armed) << 1) | (int(self.auto_arm) << 2) | (int(can_fly) << 3)
+        can_arm = not self.armed and not self.locked  # can fly: armed (a locked drone is never armed)
+        return (int(can_arm) | (int(self.armed) << 1) | (int(self.auto_arm) << 2) | (int(self.armed) << 3)
                 | (int(self.motors) << 4) | (int(self.locked) << 6))  # fmt: skip
 
     def _handle_supervisor(self, ch: int, data: bytes) -> None:
@@ -1007,7 +1006,7 @@ class CrazyflieEmulator:
                 self._place_on_floor()
             self._send(crtp.SUPERVISOR, ch, bytes([cmd | 0x80, 1, int(recovered)]))
         elif ch == crtp.SUP_CH_COMMAND and cmd == crtp.SUP_EMERGENCY_STOP:
-            self._emergency_stop()
+            self._lock("emergency stop")
         elif ch == crtp.SUP_CH_COMMAND and cmd == crtp.SUP_EMERGENCY_STOP_WATCHDOG:
             self.estop_watchdog_s = self.now()
         elif ch == crtp.SUP_CH_INFO and cmd == crtp.SUP_GET_STATE:
@@ -1027,11 +1026,13 @@ class CrazyflieEmulator:
         self.armed = self.auto_arm and not self.locked
         return True
 
-    def _emergency_stop(self, why: str = "emergency stop") -> None:
-        self._lock(why)
+    def _relax_priority(self) -> None:
+        """The high-level commander may fly again (commander.c ``commanderRelaxPriority``)."""
+        self.low_level_priority, self._hl_ignored_said = False, False
 
     def _lock(self, why: str) -> None:
-        """Motors off and the drone locked until a reboot, as the firmware's supervisor leaves it."""
+        """Motors off and the drone locked until a reboot, as the firmware's supervisor leaves it. A locked
+        drone is disarmed and :meth:`_arm` refuses to arm it, so ``armed`` alone says whether motors may run."""
         self._cut(why)
         self.armed = False
         if not self.locked:
@@ -1052,7 +1053,7 @@ class CrazyflieEmulator:
         return clipped
 
     def _start_motors(self) -> bool:
-        if not self.armed or self.locked or self._param("stabilizer", "stop"):
+        if not self.armed or self._param("stabilizer", "stop"):
             return False
         if not self.motors:
             self.target = self.world.pos[0].copy()
@@ -1285,7 +1286,7 @@ class CrazyflieEmulator:
         if not self.powered:
             return
         if self.estop_watchdog_s is not None and now - self.estop_watchdog_s > ESTOP_WATCHDOG_S and not self.locked:
-            self._emergency_stop("emergency stop watchdog, 1 s without a notification")
+            self._lock("emergency stop watchdog, 1 s without a notification")
         if self.mode == "hl":
             self._tick_high_level(now)
         elif self.mode in ("low", "level", "velocity", "attitude") and self.motors:
