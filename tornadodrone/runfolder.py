@@ -342,6 +342,18 @@ def _check_npz_sizes(path: Path) -> None:
                     raise ValueError(f"{info.filename} claims {claimed} bytes in a {info.file_size}-byte member")
 
 
+def numbers_problem(df: pd.DataFrame, columns: list[str]) -> str | None:
+    """Why ``columns`` of a CSV read into ``df`` are not all numbers (text, true/false, infinity), or None.
+
+    An empty cell (NaN) means "none" and passes; no measurement is infinite.
+    """
+    bad = [c for c in columns if not pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c])]
+    if bad:
+        return f"non-numeric values in {', '.join(bad)}"
+    infinite = [c for c in columns if np.isinf(df[c].to_numpy(float)).any()]
+    return f"infinite values in {', '.join(infinite)}" if infinite else None
+
+
 def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
     """Read and check one ``episodes.csv`` (columns, outcomes, numeric columns, row count)."""
     regular_file(path)
@@ -366,13 +378,9 @@ def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
         for k, row in enumerate(rows, start=1):
             if len(row) != len(header):  # pandas would fill a short row's missing cells with "none"
                 raise RunFolderError(f"{path}: row {k} has {len(row)} cells, the header {len(header)}")
-    bad = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS
-           and (not pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c]))]  # fmt: skip
-    if bad:
-        raise RunFolderError(f"{path}: non-numeric values in {', '.join(bad)}")
-    infinite = [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS and np.isinf(df[c].to_numpy(float)).any()]
-    if infinite:  # an empty cell (NaN) means "none"; no measurement is infinite
-        raise RunFolderError(f"{path}: infinite values in {', '.join(infinite)}")
+    problem = numbers_problem(df, [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS])
+    if problem:
+        raise RunFolderError(f"{path}: {problem}")
     for c, (lo, hi) in VALUE_RANGES.items():
         v = df[c].to_numpy(float)
         tol = 1e-6 * max(1.0, abs(lo), abs(hi))  # a correlation computed as 1.0000000002 is still 1

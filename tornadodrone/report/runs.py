@@ -113,8 +113,7 @@ MAX_STEPS = 1e10  # tornado train's --steps bound
 def _read_csv(path: Path, columns: list[str]) -> pd.DataFrame:
     """A training log (``progress.csv``, ``evals.csv``) with ``columns`` numeric: ``steps`` whole, 0 to
     :data:`MAX_STEPS`, the others finite or empty (no episode ended yet); raises :class:`ReportError`."""
-    if path.exists() and not path.is_file():  # a FIFO would block the read
-        raise ReportError(f"{path}: not a regular file")
+    runfolder.regular_file(path)
     try:
         df = pd.read_csv(path, keep_default_na=True)
     except FileNotFoundError:
@@ -124,10 +123,9 @@ def _read_csv(path: Path, columns: list[str]) -> pd.DataFrame:
     missing = [c for c in columns if c not in df.columns]
     if missing:
         raise ReportError(f"{path}: missing columns {', '.join(missing)}")
-    bad = [c for c in columns if not pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c])
-           or np.isinf(df[c].to_numpy(float)).any()]  # fmt: skip
-    if bad:
-        raise ReportError(f"{path}: non-numeric or infinite values in {', '.join(bad)}")
+    problem = runfolder.numbers_problem(df, columns)
+    if problem:
+        raise ReportError(f"{path}: {problem}")
     steps = df["steps"].to_numpy(float)
     if not ((steps >= 0) & (steps <= MAX_STEPS) & (steps == np.round(steps))).all():  # NaN fails too
         raise ReportError(f"{path}: steps must be whole numbers from 0 to {MAX_STEPS:.0e}")
