@@ -50,11 +50,7 @@ def test_vrpn_poses_and_quaternion_order(feeder):
     lines += ["cf 0.1 -0.2 0.3 0 0 0.3826834 0.9238795\n", "pad 1.0 2.0 0.5 0.1 0.2 0.3 0.9273618\n"]
     src = MotionCaptureSource("vrpn", f"127.0.0.1:{port}", "cf", "pad", timeout_s=3.0)
     try:
-        frame, deadline = None, time.monotonic() + 30.0  # wait for the event (a frame), generously
-        while frame is None and time.monotonic() < deadline:
-            frame = src.read()
-            time.sleep(0.01)
-        assert frame is not None, "no frame within 30 s"
+        frame = _next_frame(src)
         np.testing.assert_allclose(frame.drone_pos, [0.1, -0.2, 0.3], atol=1e-6)
         np.testing.assert_allclose(frame.drone_quat, [0, 0, 0.3826834, 0.9238795], atol=1e-6)  # x, y, z, w
         np.testing.assert_allclose(frame.pad_quat, [0.1, 0.2, 0.3, 0.9273618], atol=1e-6)
@@ -114,10 +110,8 @@ def test_a_repeated_drone_pose_is_no_new_frame_and_a_moved_one_is(feeder):
     try:
         first = _next_frame(src)
         lines[1] = "pad 1.1 2.0 0.5 0 0 0 1\n"  # the pad moves on, the drone's pose repeats
-        deadline = time.monotonic() + 30.0
-        while src._latest["pad"][0] <= first.t_s and time.monotonic() < deadline:  # newer pad poses arrived
-            time.sleep(0.01)
-        assert src._latest["pad"][0] > first.t_s and src.read() is None
+        assert src.wait_for(lambda s: s._latest["pad"][0] > first.t_s, 30.0)  # newer pad poses arrived
+        assert src.read() is None
         lines[0] = "cf 0.1 -0.2 0.301 0 0 0 1\n"
         moved = _next_frame(src)
         assert moved.drone_pos[2] == pytest.approx(0.301) and moved.pad_pos[0] == pytest.approx(1.1)
@@ -126,12 +120,9 @@ def test_a_repeated_drone_pose_is_no_new_frame_and_a_moved_one_is(feeder):
 
 
 def _next_frame(src):
-    frame, deadline = None, time.monotonic() + 30.0  # wait for the event (a frame), generously
-    while frame is None and time.monotonic() < deadline:
-        frame = src.read()
-        time.sleep(0.01)
-    assert frame is not None, "no frame within 30 s"
-    return frame
+    frames = []  # the frame read() returns once a new pose of each body has arrived
+    assert src.wait_for(lambda s: frames.append(s.read()) or frames[-1] is not None, 30.0), "no frame within 30 s"
+    return frames[-1]
 
 
 def test_vrpn_stream_without_pad_never_takes_off(tmp_path):

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -106,19 +107,17 @@ class MotionCaptureSource:
         self._error: str | None = None
         self._stop = threading.Event()
         self._last_t = -np.inf
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
+        self._arrived = threading.Condition(self._lock)  # notified on every pose kept and on a failure
         if kind in PROBED_KINDS:
             why = probe_server(kind, host, timeout_s)
             if why is not None:
                 raise MocapError(f"{kind}://{host}: {why}")
         self._thread = threading.Thread(target=self._work, daemon=True)
         self._thread.start()
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and not self._error:
-            with self._lock:
-                if all(n in self._latest for n in self.names):
-                    return
-            time.sleep(0.01)
+        ready = self.wait_for(lambda s: s._error is not None or all(n in s._latest for n in s.names), timeout_s)
+        if ready and not self._error:
+            return
         self._stop.set()
         self._thread.join(timeout=0.5)  # a backend still trying to connect may take longer; it is a daemon
         where = f"{kind}://{host}"
@@ -136,7 +135,9 @@ class MotionCaptureSource:
 
             mc = motioncapture.connect(self.kind, {"hostname": self.host})
         except Exception as exc:  # noqa: BLE001 - any backend failure ends the stream, with its message
-            self._error = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            with self._arrived:
+                self._error = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                self._arrived.notify_all()
             return
         while not self._stop.is_set():
             mc.waitForNextFrame()
@@ -151,6 +152,12 @@ class MotionCaptureSource:
                         if name == self.names[0] and self._repeats(self._latest.get(name), pose):
                             continue
                         self._latest[name] = (now, *pose)
+                self._arrived.notify_all()
+
+    def wait_for(self, predicate: Callable[[MotionCaptureSource], bool], timeout_s: float) -> bool:
+        """Block until ``predicate(self)`` holds, checked whenever a pose arrives; False after ``timeout_s``."""
+        with self._arrived:
+            return self._arrived.wait_for(lambda: predicate(self), timeout=timeout_s)
 
     @staticmethod
     def _repeats(last: tuple[float, np.ndarray, np.ndarray] | None, pose: tuple[np.ndarray, np.ndarray]) -> bool:
