@@ -600,6 +600,10 @@ def test_nan_or_text_traces_are_one_line_in_report_and_replay(tmp_path, damage):
     ("name: no\n", ("name:", "got False", "quote it")),  # YAML 1.1 reads an unquoted no as false
     ("name: x\nseed: 1e3\n", ("seed:", "got '1e3'", "1.0e+3")),  # ... and 1e3 as text
     ("name: x\nenv: {policy_hz: 30.5}\n", ("env.policy_hz:", "got 30.5")),
+    # pydantic's lax float reads true as 1.0: an unquoted yes must not become a 1 m pad
+    ("name: x\nenv: {pad: {size_m: yes}}\n", ("env.pad.size_m:", "want a number, got True", "yes/no")),
+    ("name: x\nenv: {pad: {speed_mps: [0.1, on]}}\n", ("env.pad.speed_mps:", "got True")),
+    ("name: x\nemulate: {port: off}\n", ("emulate.port:", "got False")),
 ])  # fmt: skip
 def test_a_wrongly_typed_value_says_what_yaml_read(tmp_path, text, needles):
     path = tmp_path / "p.yaml"

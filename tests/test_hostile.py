@@ -269,6 +269,25 @@ def test_a_loop_of_symbolic_links_is_one_line(tmp_path, command):
     refused(tmp_path, args, ("symbolic links",))
 
 
+@pytest.mark.parametrize("link", ["loop", "dangling"])
+@pytest.mark.parametrize("command", ["eval", "check", "train"])
+def test_a_policy_or_profile_that_is_a_broken_link_says_so(tmp_path, command, link):
+    if link == "loop":
+        (tmp_path / "a").symlink_to(tmp_path / "b")
+        (tmp_path / "b").symlink_to(tmp_path / "a")
+    else:
+        (tmp_path / "a").symlink_to(tmp_path / "gone.yaml")
+    args = {"eval": ["eval", "--policy", "a", *QUICK], "check": ["check", "a"],
+            "train": ["train", "--profile", "a", "--out", "o"]}[command]  # fmt: skip
+    refused(tmp_path, args, ("a:", "a loop of symbolic links" if link == "loop" else "gone.yaml, which does not exist"))
+
+
+@pytest.mark.parametrize("out", ["f/x.gif", "f/sub/x.gif"])
+def test_a_file_in_the_way_of_an_output_folder_is_named(tmp_path, run_copy, out):
+    (tmp_path / "f").write_text("a file, not a folder\n")
+    refused(tmp_path, ["replay", run_copy, "--scenario", "spl", "--out", out], ("f: a file where a folder is needed",))
+
+
 @pytest.mark.parametrize("command", ["report", "replay"])
 def test_a_named_pipe_as_a_run_folders_profile(tmp_path, run_copy, command):
     (run_copy / "spl" / "profile.yaml").unlink()

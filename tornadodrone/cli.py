@@ -139,9 +139,23 @@ class _Commands(TyperGroup):
         except OSError as exc:
             stdout = not exc.filename and _stdout_failed()
             where = f"{exc.filename}: " if exc.filename else "stdout: " if stdout else ""
-            _error(f"{where}{exc.strerror or exc}")
+            why = exc.strerror or str(exc)
+            blocker = _file_in_the_way(exc)
+            if blocker is not None:  # mkdir's "File exists" / "Not a directory" do not say which path is the file
+                where, why = f"{blocker}: ", "a file where a folder is needed"
+            _error(f"{where}{why}")
             output = stdout or exc.errno in _OUTPUT_ERRNOS
             raise typer.Exit(ExitCode.OUTPUT if output else ExitCode.BAD_INPUT) from None
+
+
+def _file_in_the_way(exc: OSError) -> str | None:
+    """For a failed mkdir (EEXIST or ENOTDIR), the path that is a file where a folder was needed; else None."""
+    if exc.errno not in (errno.EEXIST, errno.ENOTDIR) or not isinstance(exc.filename, str):
+        return None
+    for path in (exc.filename, *(str(p) for p in Path(exc.filename).parents)):
+        if os.path.lexists(path):
+            return path if os.path.isfile(path) else None
+    return None
 
 
 def _tolerant_output() -> None:

@@ -6,6 +6,8 @@ prints its one-line message and exits with its :attr:`TornadoError.exit_code`.
 
 from __future__ import annotations
 
+import errno
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from enum import IntEnum
@@ -66,6 +68,18 @@ def refuse_special_file(path: str | Path) -> None:
     p = Path(path)
     if p.exists() and not p.is_file() and not p.is_dir():
         raise BadInputError(f"{p}: not a regular file (a pipe or a device)")
+
+
+def why_missing(path: str | Path, default: str) -> str:
+    """Why ``path`` does not exist as a file: a loop of symbolic links, a link to nothing, or ``default``."""
+    try:
+        os.stat(path)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a loop of symbolic links"
+        if os.path.islink(path):
+            return f"a symbolic link to {os.readlink(path)}, which does not exist"
+    return default
 
 
 @contextmanager

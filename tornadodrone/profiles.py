@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, field_validator, model_validator
 
-from tornadodrone.errors import BadInputError, refuse_special_file
+from tornadodrone.errors import BadInputError, refuse_special_file, why_missing
 
 
 class ProfileError(BadInputError):
@@ -66,14 +66,36 @@ def _check_range(owner: BaseModel, names: tuple[str, ...]) -> None:
             raise ValueError(f"{name} must be [low, high] with low <= high, got [{lo}, {hi}]")
 
 
-class _Strict(BaseModel):
+def _mentions(annotation: Any, kind: type) -> bool:
+    """Whether a field's type admits ``kind`` anywhere (``float | None``, ``tuple[float, float]``...)."""
+    if annotation is kind:
+        return True
+    return any(_mentions(arg, kind) for arg in getattr(annotation, "__args__", ()))
+
+
+class StrictModel(BaseModel):
+    """Every profile section: unknown fields, NaN/inf and a boolean given for a number are refused."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_as_number(cls, value: Any, info: Any) -> Any:
+        # pydantic's lax mode reads true as 1.0 in a float field, and YAML 1.1 reads an unquoted
+        # yes/on as true: `size_m: yes` would quietly mean 1 m. (A str field refuses it itself.)
+        items = value if isinstance(value, list | tuple) else (value,)
+        flag = next((v for v in items if isinstance(v, bool)), None)
+        annotation = cls.model_fields[info.field_name].annotation
+        numeric = _mentions(annotation, float) or _mentions(annotation, int)
+        if flag is not None and numeric and not _mentions(annotation, bool):
+            raise ValueError(f"want a number, got {flag}: YAML reads an unquoted yes/no/on/off as true/false")
+        return value
 
 
 PadMotion = Literal["static", "linear", "curved", "complex"]
 
 
-class PadConfig(_Strict):
+class PadConfig(StrictModel):
     """The landing pad: a cube whose top is the landing surface, and how it moves."""
 
     size_m: float = Field(0.5, gt=0, le=10, description="side of the pad cube (0-10 m); its top is the landing surface")
@@ -113,7 +135,7 @@ class PadConfig(_Strict):
         return self
 
 
-class TrainingWindConfig(_Strict):
+class TrainingWindConfig(StrictModel):
     """The paper's stochastic training force (eq. 1-2)."""
 
     episode_prob: float = Field(0.2, ge=0, le=1, description="probability that an episode is windy")
@@ -124,7 +146,7 @@ class TrainingWindConfig(_Strict):
 Rpm = Annotated[float, Field(ge=0, le=100_000)]
 
 
-class ImpellerConfig(_Strict):
+class ImpellerConfig(StrictModel):
     """A ducted fan on the pad edge blowing across the pad centre, modelled as an axisymmetric jet.
 
     Force on the drone ``F = force_ref_n * (rpm/rpm_ref)^2 * (r0/b)^2 * exp(-(r/b)^2)`` along the
@@ -153,12 +175,12 @@ class ImpellerConfig(_Strict):
         return self
 
 
-class WindConfig(_Strict):
+class WindConfig(StrictModel):
     training: TrainingWindConfig | None = Field(None, description="the paper's random force; absent = off")
     impeller: ImpellerConfig = ImpellerConfig()
 
 
-class StartConfig(_Strict):
+class StartConfig(StrictModel):
     """Where an episode starts: the drone hovers above and around the pad."""
 
     height_above_pad_m: tuple[Distance, Distance] = Field((0.6, 1.5), description="range of the start height")
@@ -170,7 +192,7 @@ class StartConfig(_Strict):
         return self
 
 
-class LandingConfig(_Strict):
+class LandingConfig(StrictModel):
     """What counts as a landing and what as a crash."""
 
     max_speed_mps: float = Field(1.0, gt=0, le=MAX_SPEED_MPS, description="largest drone-vs-pad speed at touchdown")
@@ -182,7 +204,7 @@ class LandingConfig(_Strict):
 ClipRange = Annotated[float, Field(gt=0, le=1000, description="clip range, 0 < range <= 1000")]
 
 
-class ObservationConfig(_Strict):
+class ObservationConfig(StrictModel):
     """Clip ranges; each observation component is clipped to +-range then divided by it (so > 0)."""
 
     angle_rad: ClipRange = math.pi
@@ -195,7 +217,7 @@ class ObservationConfig(_Strict):
     rel_velocity_z_mps: ClipRange = 2.0
 
 
-class RewardConfig(_Strict):
+class RewardConfig(StrictModel):
     """Constants of the potential-field reward (paper eq. 6-8; see ``env/reward.py``); |each| <= 1e6."""
 
     far_m: float = Field(2.0, gt=0, le=MAX_DISTANCE_M, description="beyond this distance the reward is tanh(gamma)")
@@ -238,7 +260,7 @@ class RewardConfig(_Strict):
 MAX_DELAY_S = 1.0  # longest ring-buffer delay: a ring holds delay * physics_hz measurements per drone
 
 
-class RealismConfig(_Strict):
+class RealismConfig(StrictModel):
     """Sim-to-real gaps the evaluation turns on: sensor noise, delay, plant mismatch."""
 
     mocap_noise_m: float = Field(0.0, ge=0, le=1, description="sigma of position noise on drone and pad (0-1 m)")
@@ -344,7 +366,7 @@ FeedbackMax = Annotated[float, Field(gt=0, le=10, description="... by at most th
 REMOVED_GUIDANCE_FIELDS = {"residual_xy_still_mps": 0.0, "residual_xy_full_mps": 0.0, "residual_z_still_gain": 1.0}
 
 
-class GuidanceConfig(_Strict):
+class GuidanceConfig(StrictModel):
     """The guidance law a ``residual`` action is added to: the baseline's, fed by the observation.
 
     Fly over where the pad will be ``lookahead_s`` ahead at ``approach_height_m``; descend once
@@ -445,7 +467,7 @@ CONTROLLER_MOTOR_TAU_S = {"dsl": 0.0, "crazyflie-pid": 0.13}
 _CONTROLLER_RATES_TEXT = ", ".join(f"{k} {v} Hz" for k, v in CONTROLLER_PHYSICS_HZ.items())
 
 
-class EnvConfig(_Strict):
+class EnvConfig(StrictModel):
     """The world and the landing task."""
 
     controller: Controller = Field(
@@ -530,7 +552,7 @@ class EnvConfig(_Strict):
         return int(round(self.episode_s * self.policy_hz))
 
 
-class BaselineTuning(_Strict):
+class BaselineTuning(StrictModel):
     """Baseline constants tuned for one onboard controller (a grid on a tuning seed); unset: the section's."""
 
     lookahead_s: float | None = Field(None, ge=0, le=60)
@@ -550,7 +572,7 @@ class BaselineTuning(_Strict):
     feedback_max_m: FeedbackMax | None = None
 
 
-class BaselineConfig(_Strict):
+class BaselineConfig(StrictModel):
     """The EKF + PID baseline: a constant-velocity Kalman filter on the pad, the PID flies over it."""
 
     accel_noise_mps2: float = Field(1.0, gt=0, le=1000, description="KF process noise: white acceleration sigma")
@@ -588,7 +610,7 @@ class CurriculumConfig(StartConfig):
                            "--steps) after which episodes start from env.start")
 
 
-class TrainConfig(_Strict):
+class TrainConfig(StrictModel):
     """TD3 (stable-baselines3) on the batched VecEnv."""
 
     steps: StrictInt = Field(1_000_000, gt=0, le=MAX_TRAIN_STEPS, description="environment steps (all envs)")
@@ -630,7 +652,7 @@ class TrainConfig(_Strict):
     )
 
 
-class EvaluationConfig(_Strict):
+class EvaluationConfig(StrictModel):
     """How a scenario is evaluated."""
 
     episodes: StrictInt = Field(100, gt=0, le=MAX_EPISODES, description=f"episodes per scenario, 1-{MAX_EPISODES}")
@@ -641,7 +663,7 @@ class EvaluationConfig(_Strict):
 OptionalDuration = Annotated[float | None, Field(ge=0, le=1e6)]
 
 
-class FaultsConfig(_Strict):
+class FaultsConfig(StrictModel):
     """Faults the Crazyflie emulator injects (seconds after it starts; null = never)."""
 
     silent_after_s: OptionalDuration = Field(None, description="stop answering: the link goes silent")
@@ -655,7 +677,7 @@ class FaultsConfig(_Strict):
     )
 
 
-class EmulatorConfig(_Strict):
+class EmulatorConfig(StrictModel):
     """Dry run: an emulated Crazyflie on the flight URI flying a scenario's world."""
 
     scenario: str = Field(
@@ -671,7 +693,7 @@ DRY_RUN_MOCAP = ("sim", "vrpn")  # what a dry run's emulator can feed; the other
 ShortText = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[^\x00-\x1f\x7f]+$")]
 
 
-class MocapConfig(_Strict):
+class MocapConfig(StrictModel):
     """Where poses come from. ``sim`` reads the emulator's world; the others go through the
     ``motioncapture`` package (``vrpn``: host ``HOST:3883``; ``vicon``/``optitrack``/``qualisys``: ``HOST``).
     In a dry run with ``vrpn``, our VRPN server publishes the emulated drone and pad on the host's port."""
@@ -696,7 +718,7 @@ MAX_CELL_V = 5.0  # a one-cell LiPo charges to 4.2 V (4.35 V a high-voltage cell
 Volts = Annotated[float, Field(ge=0, le=MAX_CELL_V, description="LiPo cell voltage, 0-5 V")]
 
 
-class SafetyConfig(_Strict):
+class SafetyConfig(StrictModel):
     """Limits the flight supervisor enforces; each response is documented in README (fly)."""
 
     connect_timeout_s: float = Field(5.0, gt=0, le=600, description="cflib's open_link has no deadline; ours")
@@ -716,7 +738,7 @@ class SafetyConfig(_Strict):
         return self
 
 
-class FlightConfig(_Strict):
+class FlightConfig(StrictModel):
     """A real (or dry-run) flight: link, mocap, arena, rates, limits, policy."""
 
     uri: ShortText = Field("udp://127.0.0.1:19850", description="radio://0/80/2M/E7E7E7E7E7 for a real Crazyflie")
@@ -781,7 +803,7 @@ class FlightConfig(_Strict):
         return self
 
 
-class EmulateVrpnConfig(_Strict):
+class EmulateVrpnConfig(StrictModel):
     """``tornado emulate --vrpn``: publish the emulated drone and pad over VRPN."""
 
     enabled: bool = Field(False, description="publish drone and pad poses over VRPN")
@@ -799,7 +821,7 @@ class EmulateVrpnConfig(_Strict):
         return self
 
 
-class EmulateConfig(_Strict):
+class EmulateConfig(StrictModel):
     """``tornado emulate``: one emulated Crazyflie that unmodified cflib programs fly."""
 
     host: ShortText = Field("127.0.0.1", description="address the UDP link listens on")
@@ -825,7 +847,7 @@ class EmulateConfig(_Strict):
     vrpn: EmulateVrpnConfig = EmulateVrpnConfig()
 
 
-class Profile(_Strict):
+class Profile(StrictModel):
     """A whole profile file. Sections other than ``env`` are read by their commands; an unknown key fails."""
 
     name: Name = "unnamed"
@@ -1068,9 +1090,10 @@ def resolve_profile(name: str | Path, kind: str = "") -> ProfilePath:
     ``default``). Raises :class:`ProfileError` naming the id and the known ones.
     """
     path = Path(name)
-    if path.suffix in (".yaml", ".yml") or path.is_file():
+    if path.suffix in (".yaml", ".yml") or path.is_file() or path.is_symlink():
         if not path.is_file():  # a pipe or a device would block the read
-            raise ProfileError(f"{path}: {'not a regular file' if path.exists() else 'no such profile file'}")
+            what = "not a regular file" if path.exists() else why_missing(path, "no such profile file")
+            raise ProfileError(f"{path}: {what}")
         return path
     for d in profile_dirs():
         candidate = (d / kind if kind else d) / f"{name}.yaml"

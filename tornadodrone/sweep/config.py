@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from tornadodrone.errors import BadInputError
 from tornadodrone.profiles import (
@@ -19,6 +19,7 @@ from tornadodrone.profiles import (
     SEED_MAX,
     Profile,
     ProfileError,
+    StrictModel,
     load_profile,
     parse_profile,
     read_yaml_file,
@@ -30,14 +31,10 @@ class SweepProfileError(BadInputError):
     """A sweep profile that cannot run; one line naming the file and field."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
 Value = float | int | str | bool
 
 
-class Param(_Strict):
+class Param(StrictModel):
     """One searched parameter: exactly one of ``grid``, ``choice``, ``uniform``, ``loguniform``, ``randint``."""
 
     grid: list[Value] | None = Field(None, min_length=1, description="every value, crossed with the rest")
@@ -70,7 +67,7 @@ class Param(_Strict):
         return list(value)
 
 
-class SearchConfig(_Strict):
+class SearchConfig(StrictModel):
     """How trials are drawn."""
 
     method: Literal["grid", "optuna"] = Field(
@@ -82,7 +79,7 @@ class SearchConfig(_Strict):
     )
 
 
-class ResourcesConfig(_Strict):
+class ResourcesConfig(StrictModel):
     """What one trial takes (Ray schedules as many trials at once as the CPUs allow)."""
 
     cpus: float = Field(1.0, gt=0, description="Ray CPUs reserved per trial")
@@ -92,14 +89,14 @@ class ResourcesConfig(_Strict):
     max_concurrent: int | None = Field(None, gt=0, description="at most this many trials at once (default: CPUs allow)")
 
 
-class EarlyStopConfig(_Strict):
+class EarlyStopConfig(StrictModel):
     """ASHA: stop trials whose evaluation score trails the others' at the same step count."""
 
     grace_steps: int = Field(..., gt=0, description="no trial is stopped before this many training steps")
     reduction_factor: float = Field(3.0, gt=1, description="keep about 1/reduction_factor at each rung")
 
 
-class SweepProfile(_Strict):
+class SweepProfile(StrictModel):
     """A whole sweep profile file."""
 
     name: str = Field("sweep", description="used in the default output folder")
