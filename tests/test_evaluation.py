@@ -132,6 +132,17 @@ def test_eval_and_baseline_commands_write_run_folders(tmp_path):
     assert json.loads((tmp_path / "bl" / "run.json").read_text())["scenarios"] == ["LMPL"]
 
 
+def test_scenario_repeats_run_each_scenario_once_in_the_order_given(tmp_path):
+    res = CliRunner().invoke(app, ["baseline", "--scenario", "chase", "--scenario", "spl", "--scenario", "chase",
+                                   "--episodes", "2", "--seed", "1", "--out", str(tmp_path / "bl")])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "bl" / "run.json").read_text())["scenarios"] == ["CHASE", "SPL"]
+    (tmp_path / "mine.yaml").write_text("name: spl\n")  # a scenario of its own, named as the packaged SPL
+    line = one_line_error(CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--scenario",
+                                                   str(tmp_path / "mine.yaml"), "--out", str(tmp_path / "b2")]))
+    assert "mine.yaml" in line and "both named" in line and not (tmp_path / "b2").exists()
+
+
 def test_actor_inference_batch_equals_single(tmp_path):
     actor = random_actor(seed=3, meta=training_meta(Profile()))
     obs = np.random.default_rng(0).uniform(-1, 1, (5, 15)).astype(np.float32)

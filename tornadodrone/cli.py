@@ -341,10 +341,10 @@ def bench(quick: Annotated[bool, typer.Option(help="Fewer repeats, for a smoke r
 
 
 ScenarioOpt = Annotated[
-    str,
+    list[str] | None,
     typer.Option(help="Scenario id (spl, lmpl, cmpl, ctl, spl-wd-4500, ..., chase), 'all' (the paper's eight), "
                  "'table' (those and the two chases), 'unseen' (six conditions no training draws), "
-                 "or a .yaml path."),
+                 "or a .yaml path; repeat for several (--scenario spl --scenario chase). Default: all."),
 ]
 EpisodesOpt = Annotated[
     int | None, typer.Option(help=f"Episodes per scenario, 1-{MAX_EPISODES} (default: the profile's).")
@@ -370,13 +370,21 @@ ControllerOpt = Annotated[
 ]  # fmt: skip
 
 
-def _load_scenarios(scenario: str, controller: str | None = None, physics: str = "numpy") -> list[Profile]:
+def _load_scenarios(scenarios: list[str] | None, controller: str | None = None,
+                    physics: str = "numpy") -> list[Profile]:  # fmt: skip
+    """The profiles of every ``--scenario`` (default ``all``), each once, in the order given."""
     try:
-        profiles = [load_profile(p) for p in resolve_scenarios(scenario)]
+        paths = [p for name in (scenarios or ["all"]) for p in resolve_scenarios(name)]
+        profiles = [load_profile(p) for p in dict.fromkeys(paths)]
         profiles = [with_controller(p, controller) for p in profiles] if controller is not None else profiles
     except ProfileError as exc:
         _fail(str(exc))
         raise  # unreachable
+    names: dict[str, str] = {}
+    for prof, path in zip(profiles, dict.fromkeys(paths), strict=True):
+        if prof.name.lower() in names:  # each scenario is a folder of the run, named after it
+            _fail(f"--scenario: {path} and {names[prof.name.lower()]} are both named {prof.name!r}")
+        names[prof.name.lower()] = str(path)
     for prof in profiles:
         if physics == "pybullet" and prof.env.physics_hz % prof.env.policy_hz:
             _fail(f"--physics pybullet: {prof.name} runs {prof.env.policy_hz} Hz over {prof.env.physics_hz} Hz "
@@ -487,7 +495,7 @@ def _run_and_print(kind: str, profiles: list[Profile], controller_for, out: Path
 
 @app.command()
 def baseline(
-    scenario: ScenarioOpt = "all",
+    scenario: ScenarioOpt = None,
     episodes: EpisodesOpt = None,
     seed: SeedOpt = None,
     out: OutOpt = None,
@@ -534,7 +542,7 @@ def evaluate(
     policy: Annotated[
         Path | None, typer.Option(help="Actor file (.safetensors) from `tornado train`; default: the bundled agent.")
     ] = None,
-    scenario: ScenarioOpt = "all",
+    scenario: ScenarioOpt = None,
     episodes: EpisodesOpt = None,
     seed: SeedOpt = None,
     out: OutOpt = None,
