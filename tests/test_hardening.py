@@ -1,4 +1,4 @@
-"""Bad input (issue 14): every case is one line on stderr, exit 2, no traceback, nothing written."""
+"""Bad input: every case is one line on stderr, exit 2, no traceback, nothing written."""
 
 from __future__ import annotations
 

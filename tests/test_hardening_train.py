@@ -1,4 +1,4 @@
-"""Training run folders (issue 14): never mixed, resumed exactly from the checkpoint, corrupt files named."""
+"""Training run folders: never mixed, resumed exactly from the checkpoint, corrupt files named."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A hostile user's battery (issue 14): every command, fed bad or clumsy input from an empty folder.
+"""A hostile user's battery: every command, fed bad or clumsy input from an empty folder.
 
 Each case asserts the documented exit code, ONE stderr line starting ``error:`` that names the
 offending file, field or option, no traceback anywhere, and that nothing already on disk was

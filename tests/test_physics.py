@@ -201,7 +201,7 @@ def test_rebinding_a_world_array_reaches_the_kernel(cfg):
 
 
 def test_training_keeps_its_torch_threads_when_the_parallel_kernel_runs():
-    """Starting numba's OpenMP threads reset torch's count to every core (issue 13: 10x slower sweeps)."""
+    """Starting numba's OpenMP threads reset torch's count to every core (10x slower sweeps)."""
     import subprocess
     import sys
 

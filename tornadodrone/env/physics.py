@@ -255,7 +255,7 @@ def start_threads(layer: str | None = None) -> int:
     """Start numba's threads now (they start on the first batch of ``PARALLEL_MIN_DRONES`` or more).
 
     numba's OpenMP layer shares libgomp with torch, and starting it sets the OpenMP thread count
-    back to every core, undoing an earlier ``torch.set_num_threads`` (issue 13: each "1-thread"
+    back to every core, undoing an earlier ``torch.set_num_threads`` (each "1-thread"
     training ran two busy OpenMP threads, and two trainings on 2 cores ran 10x slower). Whoever
     sets torch's threads calls this first; later parallel steps leave the count alone.
 

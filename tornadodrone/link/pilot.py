@@ -16,7 +16,7 @@ from tornadodrone.errors import BadInputError
 from tornadodrone.policy.agent import Agent
 from tornadodrone.profiles import ProfileError, parse_profile
 
-MAX_ACTION_SCALE_M = 1.0  # a larger step per policy period is no landing policy (issue 14)
+MAX_ACTION_SCALE_M = 1.0  # a larger step per policy period is no landing policy
 
 
 class FlightPilot:
