@@ -22,6 +22,7 @@ from tornadodrone.link.emulator import (
     CUT_AFTER_S,
     EMULATOR_HZ,
     FLOOR_REST_Z_M,
+    IS_FLYING_HYSTERESIS_S,
     LEVEL_AFTER_S,
     NEWCOMER_WAIT_S,
     CrazyflieEmulator,
@@ -291,14 +292,48 @@ def _supervisor_info(c):
 
 
 def test_supervisor_info_says_armed_can_fly_and_locked_as_the_firmware_sets_them(emu):
-    """supervisor.c: bit 0 can be armed (checks passed, not armed), 1 armed, 2 auto arm, 3 can fly, 6 locked."""
+    """supervisor.c: bit 0 can be armed (checks passed, not armed), 1 armed, 2 auto arm, 3 can fly, 6 locked;
+    bit 9, the high-level planner's plan finished, is set from power-on (planner.c: no plan is a finished one)."""
     c = Client(emu)
-    assert _supervisor_info(c) == 0b0000_1110  # auto-armed at power-on: armed, so no longer "can be armed"
+    assert _supervisor_info(c) == 0b10_0000_1110  # auto-armed at power-on: armed, so no longer "can be armed"
     c.send(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND, bytes([crtp.SUP_ARM, 0]))  # a disarm on the floor ...
     assert c.expect(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND) == bytes([crtp.SUP_ARM | 0x80, 1, 1])  # ... re-arms
     c.send(crtp.SUPERVISOR, crtp.SUP_CH_COMMAND, bytes([crtp.SUP_EMERGENCY_STOP]))
     assert emu.wait_for(lambda e: e.locked, 2)
-    assert _supervisor_info(c) == 0b0100_0100  # locked: not armed, cannot be armed, cannot fly
+    assert _supervisor_info(c) == 0b10_0100_0100  # locked: not armed, cannot be armed, cannot fly
+    c.close()
+
+
+HL_ACTIVE, HL_FINISHED, HL_DISABLED, IS_FLYING = 1 << 8, 1 << 9, 1 << 10, 1 << 4
+
+
+@pytest.mark.slow
+def test_supervisor_info_follows_the_high_level_planner_through_take_off_hover_and_landing(emu):
+    """supervisor.c bits 8 (planner flying or landing) and 9 (its plan's time is up), as cflib's Supervisor reads
+    them (hl_control_active, hl_traj_finished); a low-level setpoint stops the planner (commander.c)."""
+    c = Client(emu)
+    c.send(crtp.SETPOINT_HL, 0, struct.pack("<BBff?f", crtp.HL_TAKEOFF_2, 0, 0.6, 0.0, False, 1.5))
+    assert emu.wait_for(lambda e: e.mode == "hl" and e.motors, 2)
+    t_end = emu.hl_ends_s
+    if emu.now() < t_end:  # read while the take-off still runs (a loaded machine may be past it: then skip ahead)
+        info = _supervisor_info(c)
+        assert info & HL_ACTIVE and info & IS_FLYING and (emu.now() >= t_end or not info & HL_FINISHED)
+    assert emu.wait_for(lambda e: e.now() >= t_end, 5)
+    info = _supervisor_info(c)
+    assert info & HL_ACTIVE and info & HL_FINISHED  # hovering at the plan's end: still the planner's
+    c.send(crtp.SETPOINT_HL, 0, struct.pack("<BBff?f", crtp.HL_LAND_2, 0, 0.0, 0.0, False, 1.5))
+    assert emu.wait_for(lambda e: not e.motors, 6)
+    info = _supervisor_info(c)
+    assert info & HL_FINISHED and not info & (HL_ACTIVE | HL_DISABLED)
+    if emu.now() - emu.last_thrust_s < IS_FLYING_HYSTERESIS_S:  # read within 2 s of the motors stopping
+        assert info & IS_FLYING  # supervisor.c: still "flying" for 2 s after the thrust went
+    assert emu.wait_for(lambda e: e.now() - e.last_thrust_s >= IS_FLYING_HYSTERESIS_S, 4)
+    assert not _supervisor_info(c) & IS_FLYING
+    c.send(crtp.SETPOINT_HL, 0, struct.pack("<BBff?f", crtp.HL_TAKEOFF_2, 0, 0.6, 0.0, False, 1.5))
+    assert emu.wait_for(lambda e: e.mode == "hl" and e.motors, 2)
+    c.position(*emu.world.pos[0])  # a low-level setpoint takes over: the planner stops
+    assert emu.wait_for(lambda e: e.mode == "low", 2)
+    assert not _supervisor_info(c) & HL_ACTIVE
     c.close()
 
 
@@ -723,7 +758,8 @@ def test_cflibs_power_switch_reboots_a_drone_an_emergency_stop_locked(emu):
         assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 6)
         cf.supervisor.send_emergency_stop()
         assert emu.wait_for(lambda e: e.locked and not e.motors, 2)
-        assert _bitfield(cf.supervisor) == 0b0100_0100  # cflib reads it locked, not armed, unable to fly
+        # cflib reads it locked, not armed, unable to fly (bit 9, the take-off's time up, depends on when)
+        assert _bitfield(cf.supervisor) & ~HL_FINISHED == 0b0100_0100
         n = emu.counters.packets
         cf.high_level_commander.takeoff(0.5, 1.0)
         assert emu.wait_for(lambda e: e.counters.packets > n, 2) and not emu.motors  # locked: no take-off
@@ -732,7 +768,7 @@ def test_cflibs_power_switch_reboots_a_drone_an_emergency_stop_locked(emu):
     assert not emu.locked
     assert emu.wait_for(lambda e: e.peer is None, 5)
     with SyncCrazyflie(emu.uri, cf=Crazyflie(rw_cache=None)) as scf:
-        assert _bitfield(scf.cf.supervisor) == 0b0000_1110  # armed again (auto-arm), able to fly, not locked
+        assert _bitfield(scf.cf.supervisor) == 0b10_0000_1110  # armed again (auto-arm), able to fly, not locked
         scf.cf.high_level_commander.takeoff(0.5, 1.0)
         assert emu.wait_for(lambda e: e.world.pos[0, 2] > 0.3, 6)
         scf.cf.high_level_commander.land(0.0, 1.0)

@@ -83,6 +83,7 @@ from tornadodrone.profiles import EnvConfig
 LEVEL_AFTER_S = 0.5  # firmware commander.c COMMANDER_WDT_TIMEOUT_STABILIZE
 CUT_AFTER_S = 2.0  # firmware commander.c COMMANDER_WDT_TIMEOUT_SHUTDOWN
 ESTOP_WATCHDOG_S = 1.0  # firmware supervisor.c DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT
+IS_FLYING_HYSTERESIS_S = 2.0  # supervisor.c IS_FLYING_HYSTERESIS_THRESHOLD: "flying" until 2 s after the thrust
 EMULATOR_HZ = 120  # physics advances in 1/120 s chunks; log blocks go out at up to this rate
 MAX_CATCH_UP_S = 0.25  # ticks this late are caught up back to back; later, the world skips ahead
 MAX_TRAJECTORIES = 10  # firmware NUM_TRAJECTORY_DEFINITIONS
@@ -384,6 +385,8 @@ class CrazyflieEmulator:
         self.hl_plan: fc.Plan | None = None
         self.hl_traj: tuple[fc.Trajectory | fc.CompressedTrajectory, float, float, np.ndarray, float, bool] | None
         self.hl_traj = None
+        self.hl_ends_s = -math.inf  # when the last plan or trajectory ends (none yet: finished, as planner.c says)
+        self.last_thrust_s = -math.inf  # when the motors last ran
         self.trajectories: dict[int, fc.Trajectory | fc.CompressedTrajectory] = {}
         self.memories = fm.build_memories(self.decks, eeprom)
         self.lighthouse_mem = next((m for m in self.memories if isinstance(m, fm.LighthouseMemory)), None)
@@ -755,7 +758,7 @@ class CrazyflieEmulator:
             "motor": [*pwm, *pwm],
             "pwm": list(pwm),
             "supervisor": [sup],
-            "sys": [int(self.armed), int(flying), 0],
+            "sys": [int(self.armed), int(self.is_flying()), 0],
             "locSrv": list(self.extpose) if self.extpose else [0.0] * 7,
             "range": [max(0.0, pos[2]) * 1000, *[8000.0] * 5],  # nothing in reach: cflib's Multiranger reads None
             "controller": [thrust, rpy[0], -rpy[1], rpy[2], rpy[0], -rpy[1], rpy[2], *gyro],
@@ -986,13 +989,22 @@ class CrazyflieEmulator:
             self._save_state()
         self._send(crtp.LOCALIZATION, crtp.LOC_CH_GENERIC, bytes([crtp.LOC_LH_PERSIST_DATA, 1]))
 
+    def is_flying(self) -> bool:
+        """The supervisor's "is flying": the motors run, or ran within the last 2 s (a locked drone is not)."""
+        return not self.locked and (self.motors or self.now() - self.last_thrust_s < IS_FLYING_HYSTERESIS_S)
+
     def _supervisor_bits(self) -> int:
         # firmware supervisor.c: bit 0 can be armed (pre-flight checks passed, not yet armed), 1 armed, 2 auto
-        # arm, 3 can fly (motors allowed), 4 flying, 6 locked; 5 tumbled, 7 crashed and 8-10 (the high-level
-        # commander's state) are not modelled
+        # arm, 3 can fly (motors allowed), 4 flying (2 s of hysteresis), 6 locked; 8 the high-level planner
+        # flying or landing, 9 its last plan's time is up (planner.c plan_is_finished: true before any plan,
+        # and whatever stopped it). Not modelled: 5 tumbled, 7 crashed, and 10 disabled, which the firmware's
+        # CRTP paths never set (a low-level setpoint stops the planner: commander.c)
         can_arm = not self.armed and not self.locked  # can fly: armed (a locked drone is never armed)
+        hl_active = self.mode == "hl" and self.motors
+        hl_finished = self.now() >= self.hl_ends_s
         return (int(can_arm) | (int(self.armed) << 1) | (int(self.auto_arm) << 2) | (int(self.armed) << 3)
-                | (int(self.motors) << 4) | (int(self.locked) << 6))  # fmt: skip
+                | (int(self.is_flying()) << 4) | (int(self.locked) << 6) | (int(hl_active) << 8)
+                | (int(hl_finished) << 9))  # fmt: skip
 
     def _handle_supervisor(self, ch: int, data: bytes) -> None:
         cmd = data[0]
@@ -1188,6 +1200,7 @@ class CrazyflieEmulator:
         """Fly ``traj`` from now, shifted by ``origin`` [m] and ``yaw_offset`` [rad] (a trajectory or a spiral)."""
         self.hl_plan = None
         self.hl_traj = (traj, self.now(), time_scale, origin, yaw_offset, reverse)
+        self.hl_ends_s = self.now() + float(traj.durations_s.sum()) * time_scale
         self.mode = "hl"
         self.last_setpoint_s = self.now()
 
@@ -1200,6 +1213,7 @@ class CrazyflieEmulator:
         self.hl_traj = None
         self.hl_plan = fc.Plan(start, end, self.target_yaw_rad, yaw_end, self.now(), max(duration_s, 0.05), land,
                                linear)  # fmt: skip
+        self.hl_ends_s = self.hl_plan.t0_s + self.hl_plan.duration_s
         self.mode = "hl"
         self.last_setpoint_s = self.now()
 
@@ -1287,6 +1301,8 @@ class CrazyflieEmulator:
             return
         if self.estop_watchdog_s is not None and now - self.estop_watchdog_s > ESTOP_WATCHDOG_S and not self.locked:
             self._lock("emergency stop watchdog, 1 s without a notification")
+        if self.motors:
+            self.last_thrust_s = now
         if self.mode == "hl":
             self._tick_high_level(now)
         elif self.mode in ("low", "level", "velocity", "attitude") and self.motors:
