@@ -182,6 +182,47 @@ def test_corrupt_checkpoint_is_one_line_naming_the_file(run, name, damage):
     assert str(run / "checkpoint" / name) in line
 
 
+def _nan_weight(path: Path) -> None:
+    from safetensors.torch import load_file, save_file
+
+    weights = load_file(str(path))
+    first = next(k for k, v in weights.items() if v.is_floating_point())
+    weights[first].view(-1)[0] = float("nan")
+    save_file(weights, str(path))
+
+
+@pytest.mark.parametrize("damage", ["nan-observation", "complex-rewards", "nan-weight"])
+def test_a_checkpoint_holding_nan_is_refused_and_the_trained_actors_stay(run, damage):
+    """One NaN transition turns every weight NaN within a few updates: resuming from it would overwrite
+    the run's good actors with ones that cannot fly."""
+    ckpt = run / "checkpoint"
+    with np.load(ckpt / "replay.npz") as data:
+        obs, rewards = data["observations"].copy(), data["rewards"]
+    if damage == "nan-observation":
+        obs[0] = np.nan
+        _edit_replay(ckpt / "replay.npz", observations=obs)
+    elif damage == "complex-rewards":
+        _edit_replay(ckpt / "replay.npz", rewards=rewards.astype(complex))
+    else:
+        _nan_weight(ckpt / "weights.safetensors")
+    before = {p.name: p.read_bytes() for p in run.glob("*.safetensors")}
+    name = "weights.safetensors" if damage == "nan-weight" else "replay.npz"
+    line = error_line(invoke("train", "--resume", run, "--steps", "384"))
+    assert str(ckpt / name) in line and ("NaN" in line or "not numbers" in line)
+    assert {p.name: p.read_bytes() for p in run.glob("*.safetensors")} == before
+
+
+def test_an_actor_with_nan_weights_is_never_written(tmp_path):
+    from tornadodrone.policy import PolicyError
+    from tornadodrone.policy.actor import random_actor
+
+    actor = random_actor(hidden=(8,), seed=1)
+    actor.weights[0][0][0, 0] = np.nan
+    with pytest.raises(PolicyError, match="NaN or inf"):
+        actor.save(tmp_path / "a.safetensors")
+    assert not (tmp_path / "a.safetensors").exists()
+
+
 def test_a_checkpoint_with_a_pickled_optimizer_is_refused_not_unpickled(run):
     ckpt = run / "checkpoint"
     (ckpt / "optim.safetensors").unlink()

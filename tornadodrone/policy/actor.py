@@ -55,6 +55,10 @@ class MlpActor:
         return out[0] if single else out
 
     def save(self, path: str | Path) -> None:
+        """Write the actor to ``path``; :class:`PolicyError`, writing nothing, if a weight is NaN or inf (a
+        diverged training must not replace a good actor file with one that cannot fly)."""
+        if not all(np.isfinite(w).all() and np.isfinite(b).all() for w, b in self.weights):
+            raise PolicyError(f"{path}: not written: the actor's weights are NaN or inf (training diverged)")
         tensors = {}
         for k, (wt, b) in enumerate(self.weights):
             tensors[f"layer{k}.weight"] = np.ascontiguousarray(wt.T)

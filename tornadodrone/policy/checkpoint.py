@@ -56,6 +56,9 @@ def _save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     weights = {k: v.detach().contiguous().clone() for k, v in model.policy.state_dict().items()}
+    if not all(torch.isfinite(v).all() for v in weights.values() if v.is_floating_point()):
+        shutil.rmtree(tmp, ignore_errors=True)  # the last good checkpoint stays
+        raise CheckpointError(f"{folder}: not written: the network's weights are NaN or inf (training diverged)")
     save_file(weights, str(tmp / "weights.safetensors"))
     tensors, meta = _flatten_optimizers({"actor": model.actor.optimizer.state_dict(),
                                          "critic": model.critic.optimizer.state_dict()})  # fmt: skip
@@ -131,7 +134,19 @@ def _read_replay(path: Path) -> dict[str, np.ndarray]:
     n = len(replay["rewards"])
     if any(len(replay[f]) != n for f in _BUFFER_FIELDS):
         raise ValueError("buffer fields differ in length")
+    for f in _BUFFER_FIELDS:  # one NaN transition turns every weight NaN within a few updates
+        if replay[f].dtype.kind not in "fiub":
+            raise ValueError(f"{f} is not numbers ({replay[f].dtype})")
+        if replay[f].dtype.kind == "f" and not np.isfinite(replay[f]).all():
+            raise ValueError(f"{f} holds NaN or inf")
     return replay
+
+
+def _read_weights(path: Path) -> dict[str, torch.Tensor]:
+    weights = load_file(str(path))
+    if not all(torch.isfinite(v).all() for v in weights.values() if v.is_floating_point()):
+        raise ValueError("a weight is NaN or inf")
+    return weights
 
 
 def _read_state(path: Path) -> dict[str, Any]:
@@ -158,7 +173,7 @@ def _is_count(value: object) -> bool:
 def read_checkpoint(folder: Path) -> Checkpoint:
     """Read every file of the checkpoint in ``folder``; raise :class:`CheckpointError` naming a bad one."""
     folder = Path(folder)
-    weights = _read_file(folder / "weights.safetensors", lambda p: load_file(str(p)))
+    weights = _read_file(folder / "weights.safetensors", _read_weights)
     if (folder / "optim.pt").exists() and not (folder / "optim.safetensors").exists():
         raise CheckpointError(f"{folder}: an older tornadodrone's checkpoint (optim.pt, a pickle); this version "
                               "resumes from optim.safetensors only: train the run again")  # fmt: skip
