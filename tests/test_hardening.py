@@ -579,7 +579,7 @@ def test_a_memory_error_anywhere_is_one_line(monkeypatch):
     assert "not enough memory" in line
 
 
-@pytest.mark.parametrize("damage", ["nan", "text"])
+@pytest.mark.parametrize("damage", ["nan", "text", "nan-target", "still-time", "int-time"])
 def test_nan_or_text_traces_are_one_line_in_report_and_replay(tmp_path, damage):
     out = tmp_path / "ev"
     assert invoke("eval", "--scenario", "spl", "--episodes", "2", "--seed", "1", "--out", out).exit_code == 0
@@ -588,11 +588,18 @@ def test_nan_or_text_traces_are_one_line_in_report_and_replay(tmp_path, damage):
         arrays = {k: data[k] for k in data.files}
     if damage == "nan":
         arrays["drone_pos"][0, 0, 0] = np.nan
+    elif damage == "nan-target":
+        arrays["target"][:] = np.nan
+    elif damage == "still-time":
+        arrays["t_s"][:] = 0.0
+    elif damage == "int-time":  # 0.033 s steps cast to whole seconds: 0, 0, 0, ...
+        arrays["t_s"] = arrays["t_s"].astype(np.int64)
     else:
         arrays["pad_pos"] = arrays["pad_pos"].astype(str)
     np.savez(path.with_suffix(""), **arrays)
     line = error_line(invoke("report", out, "--out", tmp_path / "rep"))
-    assert str(path) in line and ("NaN" in line or "want numbers" in line)
+    assert str(path) in line and ("NaN" in line or "want numbers" in line or "does not increase" in line)
+    assert not (tmp_path / "rep").exists()  # refused before any table was written
     assert str(path) in error_line(invoke("replay", out, "--scenario", "spl"))
 
 

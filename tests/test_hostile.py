@@ -342,6 +342,7 @@ BAD_OPTIONS = {
     "replay_fps_nan": (["replay", "run", "--scenario", "spl", "--fps", "nan"], "--fps"),
     "replay_fps_inf": (["replay", "run", "--scenario", "spl", "--fps", "inf"], "--fps"),
     "replay_fps_huge": (["replay", "run", "--scenario", "spl", "--fps", "1e300"], "--fps"),
+    "replay_fps_tiny": (["replay", "run", "--scenario", "spl", "--fps", "1e-320"], "--fps"),
     "replay_episode_text": (["replay", "run", "--scenario", "spl", "--episode", "x"], "--episode"),
     "replay_no_scenario": (["replay", "run"], "--scenario"),
     "report_format_bad": (["report", "run", "--out", "o", "--format", "pdf"], "pdf"),

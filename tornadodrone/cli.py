@@ -739,14 +739,14 @@ def replay(
     scenario: Annotated[str, typer.Option(help="Scenario in the run (lmpl, spl-wd-8500, ...).")],
     episode: Annotated[int, typer.Option(help="Episode index (0-based, as in episodes.csv).")] = 0,
     out: Annotated[Path | None, typer.Option(help=".gif or .mp4 (default: RUN/replay_<scenario>_ep<k>.gif).")] = None,
-    fps: Annotated[float, typer.Option(help="Frames per simulated second (plays in real time).")] = 10.0,
+    fps: Annotated[float, typer.Option(help="Frames per simulated second, 0.1-1000 (plays in real time).")] = 10.0,
 ) -> None:
     """Watch an episode: a 3-D animation (drone, pad, impeller and wind arrows, time) from traces.npz."""
     from tornadodrone.report.replay import replay as write_replay
     from tornadodrone.report.runs import ReportError
 
-    if not 0 < fps <= 1000:  # also NaN and inf
-        _fail(f"--fps: must be in (0, 1000], got {fps}")
+    if not 0.1 <= fps <= 1000:  # also NaN and inf; below 0.1 a whole episode is one frame
+        _fail(f"--fps: must be in 0.1-1000, got {fps}")
     try:
         with _counted("replay", "frames") as update:
             path = write_replay(run, scenario, episode, out, fps=fps, on_frame=update)

@@ -81,6 +81,7 @@ TRACE_KEYS: dict[str, tuple[str, str, str]] = {
     "active": ("(T, n)", "bool", "the episode was running at that step"),
     "t_s": ("(T,)", "float64", "[s] episode time of the step"),
 }
+MAX_TRACE_S = 1e5  # an episode or a flight lasts at most an hour (profiles: MAX_DURATION_S); t_s beyond is not time
 VECTOR_TRACES = tuple(k for k, (shape, _, _) in TRACE_KEYS.items() if shape == "(T, n, 3)")
 
 # run.json: field -> meaning (``extra`` fields of a command, e.g. ``policy``, may follow).
@@ -247,8 +248,13 @@ def _trace_problem(traces: dict[str, np.ndarray], n: int) -> str | None:
     for k in ("t_s", *VECTOR_TRACES):  # numbers; time and positions finite too: figures and replays draw them
         if traces[k].dtype.kind not in "fiu":
             return f"{k} holds {traces[k].dtype} values, want numbers"
-        if k in ("t_s", "drone_pos", "pad_pos") and not np.isfinite(traces[k]).all():
+        if k in ("t_s", "drone_pos", "pad_pos", "target") and not np.isfinite(traces[k]).all():
             return f"{k} holds NaN or infinite values"
+    t_s = traces["t_s"].astype(float)
+    if t_len > 1 and not (np.diff(t_s) > 0).all():  # a replay's frame times and a figure's axis need it
+        return "t_s does not increase from step to step"
+    if t_len and not (0 <= t_s[0] and t_s[-1] <= MAX_TRACE_S):
+        return f"t_s runs outside 0-{MAX_TRACE_S:.0f} s"
     for k in VECTOR_TRACES:
         if traces[k].shape != (t_len, n, 3):
             return f"{k} has shape {traces[k].shape}, want (T, n, 3) = ({t_len}, {n}, 3)"
