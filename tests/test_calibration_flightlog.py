@@ -376,11 +376,52 @@ def test_a_non_numeric_cell_is_bad_input(tmp_path):
     assert "pz" in message and "'high'" in message and "row 123" in message
 
 
-def test_an_empty_cell_is_bad_input(tmp_path):
+def test_a_few_lost_samples_are_interpolated_and_a_longer_hole_is_bad_input(tmp_path):
+    """A mocap drops a frame now and then; up to 0.1 s of missing samples is filled in time, more is refused."""
     df, path = _small_csv(tmp_path, "hole.csv")
-    df.loc[50, "px"] = np.nan
+    df.loc[50:52, "px"] = np.nan  # 3 samples at 100 Hz
+    df.loc[0, "qw"] = np.nan  # at the start: the nearest reading
     df.to_csv(path, index=False)
-    assert "column px has a missing or infinite value at row 50" in str(_raises_naming(path).value)
+    got = read_flight(path)
+    t = got["t"].to_numpy()
+    want = np.interp(t[50:53], t[[49, 53]], df["px"].to_numpy()[[49, 53]])
+    np.testing.assert_allclose(got["px"].to_numpy()[50:53], want)
+    assert got["qw"].iloc[0] == df["qw"].iloc[1]
+    df.loc[100:130, "py"] = np.nan  # 0.3 s
+    df.to_csv(path, index=False)
+    message = str(_raises_naming(path).value)
+    assert "column py has 31 missing values from row 100" in message and "0.1 s" in message
+    df.loc[100:130, "py"] = np.inf
+    df.to_csv(path, index=False)
+    assert "column py has an infinite value at row 100" in str(_raises_naming(path).value)
+
+
+@pytest.mark.parametrize(("column", "value", "needle"), [
+    ("qw", 0.0, "no rotation"),  # with qx = qy = qz = 0: the zero quaternion
+    ("qw", 1e300, "no rotation"),
+    ("vx", 1e300, "column vx reads"),
+    ("imu_acc_z", 1e308, "column imu_acc_z reads"),
+    ("sp_ctrltarget_x", 1e300, "column sp_ctrltarget_x reads"),
+])  # fmt: skip
+def test_values_no_flight_has_are_bad_input_naming_the_column_and_row(tmp_path, column, value, needle):
+    df, path = _small_csv(tmp_path, "odd.csv")
+    if column == "qw" and value == 0.0:
+        df.loc[77, ["qx", "qy", "qz"]] = 0.0
+    df.loc[77, column] = value
+    df.to_csv(path, index=False)
+    message = str(_raises_naming(path).value)
+    assert needle in message and "row 77" in message
+
+
+def test_a_column_named_twice_and_a_clock_jump_are_bad_input(tmp_path):
+    df, path = _small_csv(tmp_path, "twice.csv")
+    df.insert(3, "t2", df["t"] + 5.0)
+    df.rename(columns={"t2": "t"}).to_csv(path, index=False)
+    assert "column t appears twice" in str(_raises_naming(path).value)
+    df, path = _small_csv(tmp_path, "jump.csv")
+    df.loc[200:, "t"] += 1e6
+    df.to_csv(path, index=False)
+    assert "t jumps by 1e+06 s at row 200" in str(_raises_naming(path).value)
 
 
 def test_battery_rows_before_the_first_reading_and_gaps_hold_the_nearest_reading(tmp_path):

@@ -98,6 +98,17 @@ TOUCHDOWN_VZ_WINDOW_S = 0.1  # touchdown speed: most negative vz over this long 
 LOST_MIN_S = 0.5  # an onboard log that turns into a straight line for this long with motors on was lost [s]
 MAX_POSITION_M = 100.0  # a mocap position beyond this [m] is in other units (mm), not a flight arena's
 SAMPLE_PERIOD_S = (1e-4, 0.1)  # the median spacing of t [s]: 10 kHz to 10 Hz; outside it t is not in seconds
+MAX_STEP_S = 10.0  # a longer step of t is two logs, or a clock fault, not one flight [s]
+MAX_GAP_S = 0.1  # missing samples (NaN) over at most this long are interpolated; a longer hole is refused [s]
+QUAT_NORM_TOLERANCE = 0.1  # a mocap quaternion's norm within 1 +- this (rounding in the CSV), else no rotation
+# Bounds beyond which a value is in other units or a fault, not a flight's. The onboard columns run off in a lost
+# log's straight-line fill (B2_circle_medium_rep3 of the bundled NanoBench flights: motor commands to 1.9e6 PWM),
+# so their bounds only keep out what no arithmetic should meet; the mocap's are physical.
+_BOUNDS: tuple[tuple[tuple[str, ...], float, str], ...] = (
+    (("px", "py", "pz"), MAX_POSITION_M, f"positions are in metres (within {MAX_POSITION_M:.0f} m)"),
+    (("vx", "vy", "vz"), 100.0, "the mocap's velocities are in m/s (within 100 m/s)"),
+    (COLUMNS[COLUMNS.index("imu_acc_x"):COLUMNS.index("sp_ctrltarget_yaw")], 1e9, "beyond any onboard reading"),
+)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -125,6 +136,9 @@ def _check_frame(df: pd.DataFrame, where: str) -> pd.DataFrame:
     if missing:
         shown = ", ".join(missing[:6]) + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
         raise BadInputError(f"{where}: missing column(s) {shown}")
+    twice = [c for c in COLUMNS if f"{c}.1" in df.columns]  # pandas renames a repeated header name c.1
+    if twice:
+        raise BadInputError(f"{where}: column {twice[0]} appears twice (which one is the flight's?)")
     out = df.copy()
     out[BATTERY_COLUMN] = _battery_filled(out[BATTERY_COLUMN], where)
     for c in COLUMNS:
@@ -137,10 +151,11 @@ def _check_frame(df: pd.DataFrame, where: str) -> pd.DataFrame:
                 raise BadInputError(f"{where}: column {c} has a non-numeric value {str(col.iloc[row])!r} at row {row}")
             col = num
         values = col.to_numpy(dtype=float)
-        finite = np.isfinite(values)
-        if not finite.all():
-            row = int(np.flatnonzero(~finite)[0])
-            raise BadInputError(f"{where}: column {c} has a missing or infinite value at row {row}")
+        if np.isinf(values).any():
+            row = int(np.flatnonzero(np.isinf(values))[0])
+            raise BadInputError(f"{where}: column {c} has an infinite value at row {row}")
+        if np.isnan(values).any():
+            values = _gaps_filled(values, out["t"].to_numpy(dtype=float), c, where)
         out[c] = values
     if len(out) < MIN_ROWS:
         raise BadInputError(f"{where}: only {len(out)} rows, a flight log needs at least {MIN_ROWS}")
@@ -152,13 +167,46 @@ def _check_frame(df: pd.DataFrame, where: str) -> pd.DataFrame:
     if not SAMPLE_PERIOD_S[0] <= period <= SAMPLE_PERIOD_S[1]:
         raise BadInputError(f"{where}: t advances {period:.4g} per row (median); t must be in seconds, "
                             f"sampled at 10 Hz to 10 kHz")  # fmt: skip
-    for c in ("px", "py", "pz"):
-        far = np.abs(out[c].to_numpy()) > MAX_POSITION_M
-        if far.any():  # the onboard columns may run off in a lost log's fill; the mocap's may not
-            row = int(np.flatnonzero(far)[0])
-            raise BadInputError(f"{where}: column {c} reads {out[c].iloc[row]:.4g} at row {row}; positions are "
-                                f"in metres (within {MAX_POSITION_M:.0f} m)")  # fmt: skip
+    jump = float(dt.max())
+    if jump > MAX_STEP_S:
+        row = int(np.argmax(dt)) + 1
+        raise BadInputError(f"{where}: t jumps by {jump:.4g} s at row {row}; a flight log has no gap over "
+                            f"{MAX_STEP_S:.0f} s")  # fmt: skip
+    for columns, bound, what in _BOUNDS:
+        for c in columns:
+            far = np.abs(out[c].to_numpy()) > bound
+            if far.any():
+                row = int(np.flatnonzero(far)[0])
+                raise BadInputError(f"{where}: column {c} reads {out[c].iloc[row]:.4g} at row {row}; {what}")
+    with np.errstate(over="ignore"):  # a norm of 1e300 overflows to inf, which is refused below all the same
+        norm = np.linalg.norm(out[["qx", "qy", "qz", "qw"]].to_numpy(), axis=1)
+    bad = np.abs(norm - 1.0) > QUAT_NORM_TOLERANCE
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise BadInputError(f"{where}: qx, qy, qz, qw at row {row} are no rotation (norm {norm[row]:.4g}, want 1)")
     return out
+
+
+def _gaps_filled(values: np.ndarray, t_s: np.ndarray, column: str, where: str) -> np.ndarray:
+    """``values`` with its missing samples interpolated linearly in ``t_s`` (the nearest reading at either end),
+    where no run of them lasts longer than :data:`MAX_GAP_S`; :class:`BadInputError` naming the longest else.
+
+    A mocap system drops a frame now and then (an occluded marker); a few lost samples of a 100 Hz log change no
+    figure, but a longer hole would be made up, not measured."""
+    if column == "t" or not np.isfinite(t_s).all():
+        row = int(np.flatnonzero(np.isnan(values))[0])
+        raise BadInputError(f"{where}: column {column} has a missing value at row {row}")
+    missing = np.isnan(values)
+    if missing.all():
+        raise BadInputError(f"{where}: column {column} has no value")
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], missing.astype(np.int8), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):  # runs [start, stop) of missing samples
+        span = t_s[min(stop, len(t_s) - 1)] - t_s[max(start - 1, 0)]
+        if span > MAX_GAP_S:
+            raise BadInputError(f"{where}: column {column} has {stop - start} missing values from row {start} "
+                                f"({span:.2f} s); a log may lose at most {MAX_GAP_S} s at a time")  # fmt: skip
+    keep = ~missing
+    return np.interp(t_s, t_s[keep], values[keep])
 
 
 def on_uniform_grid(df: pd.DataFrame, dt_s: float, where: str = "log") -> pd.DataFrame:
@@ -224,8 +272,10 @@ def read_flight(path: Path | str) -> pd.DataFrame:
     """Read one flight log (``.csv`` or ``.csv.gz``) and return it with ``t`` shifted to start at 0 s.
 
     The required :data:`COLUMNS` come back as float64; other columns are kept as read. A missing, unreadable or
-    corrupt file, a missing column, a non-numeric or missing value (but in the battery, whose gaps hold the nearest
-    reading), fewer than :data:`MIN_ROWS` rows or a time that does not increase raise
+    corrupt file, a missing or repeated column, a non-numeric or infinite value, missing values over more than
+    :data:`MAX_GAP_S` at a stretch (shorter gaps are interpolated in time; the battery's hold the nearest reading),
+    fewer than :data:`MIN_ROWS` rows, a time that does not increase or jumps by more than :data:`MAX_STEP_S`, a
+    value beyond its column's bound (:data:`_BOUNDS`) or a quaternion whose norm is not 1 raise
     :class:`~tornadodrone.errors.BadInputError` with one line naming the file.
     """
     where = str(path)
