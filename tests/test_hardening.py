@@ -603,6 +603,18 @@ def test_nan_or_text_traces_are_one_line_in_report_and_replay(tmp_path, damage):
     assert str(path) in error_line(invoke("replay", out, "--scenario", "spl"))
 
 
+@pytest.mark.parametrize(("name", "needle"), [
+    (" ", "only spaces"), ("\u00a0\u00a0", "only spaces"),
+    ("\U0001f600" * 70, "200 bytes"),  # 70 characters, 280 bytes: a folder name the file system refuses
+])  # fmt: skip
+def test_a_name_that_makes_no_folder_name_is_refused_at_check(tmp_path, name, needle):
+    path = tmp_path / "p.yaml"
+    path.write_text(f"name: {json.dumps(name, ensure_ascii=False)}\n", encoding="utf-8")
+    with pytest.raises(ProfileError, match=needle) as exc:
+        load_profile(path)
+    assert str(path) in str(exc.value) and "name:" in str(exc.value)
+
+
 @pytest.mark.parametrize(("text", "needles"), [
     ("name: no\n", ("name:", "got False", "quote it")),  # YAML 1.1 reads an unquoted no as false
     ("name: x\nseed: 1e3\n", ("seed:", "got '1e3'", "1.0e+3")),  # ... and 1e3 as text

@@ -19,7 +19,16 @@ from typing import Annotated, Any, Literal, TypeVar
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from tornadodrone.errors import BadInputError, refuse_special_file, why_missing
 
@@ -41,14 +50,27 @@ MAX_TRAIN_STEPS = 10**10
 MAX_REWARD = 1e6  # magnitude bound on every reward constant
 
 Seed = Annotated[StrictInt, Field(ge=0, le=SEED_MAX, description=f"0 <= seed <= {SEED_MAX}")]
+MAX_NAME_BYTES = 200  # a name becomes folder and file names (with a suffix), which may hold 255 bytes
+
+
+def _plain_name(name: str) -> str:
+    if not name.strip():
+        raise ValueError("a name that is only spaces names no folder")
+    if len(name.encode("utf-8", "surrogateescape")) > MAX_NAME_BYTES:
+        raise ValueError(f"longer than {MAX_NAME_BYTES} bytes in UTF-8 (file names hold 255)")
+    return name
+
+
 Name = Annotated[
     str,
     Field(
         min_length=1,
         max_length=100,
         pattern=r"^[^./\\\x00-\x1f\x7f][^/\\\x00-\x1f\x7f]*$",
-        description="1-100 characters, no slash, no control character, not starting with '.' (names folders)",
+        description="1-100 characters (at most 200 bytes), no slash, no control character, not only spaces, not "
+        "starting with '.' (names folders)",
     ),
+    AfterValidator(_plain_name),
 ]
 Duration = Annotated[float, Field(ge=0, le=MAX_DURATION_S)]
 Distance = Annotated[float, Field(ge=0, le=MAX_DISTANCE_M)]
