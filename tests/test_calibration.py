@@ -117,6 +117,7 @@ def test_calibrate_refuses_bad_input_in_one_line(tmp_path, args, says):
     r = _invoke("calibrate", *args, "--out", tmp_path / "o")
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.exit_code == 2 and len(lines) == 1 and says in lines[0], r.output
+    assert not (tmp_path / "o").exists()  # refused before an output folder was made
 
 
 def test_calibrate_refuses_a_battery_that_is_not_in_volts(tmp_path):

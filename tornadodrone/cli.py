@@ -660,9 +660,11 @@ def calibrate(
     except (ValueError, yaml.YAMLError) as exc:
         _fail(f"--realism {realism}: {str(exc).splitlines()[-1] if str(exc) else exc}")
     out = out or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
-    prepare_output_folder(out, force, owned=OUTPUT_ENTRIES)
+    if out.exists() and not out.is_dir():  # the rest of the folder's checks make it: after the flights are read
+        _fail(f"{out}: exists and is not a folder")
     with _status("reading the flights ..."):
-        loaded = calib.load_flights(flights)
+        loaded = calib.load_flights(flights)  # a bad log is refused before an output folder exists
+    prepare_output_folder(out, force, owned=OUTPUT_ENTRIES)
     console.print(f"{len(loaded)} flights: {', '.join(f.name for f in loaded)}")
     result = None
     if fit:
