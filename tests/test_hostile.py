@@ -879,6 +879,55 @@ def test_a_signalled_baseline_keeps_the_scenarios_that_finished_as_a_run(tmp_pat
     assert "; interrupted, not run: " in (tmp_path / "rep" / "report.md").read_text()
 
 
+def test_a_second_signal_while_the_first_winds_down_changes_nothing(tmp_path):
+    """One signal ends the command; a second one, sent at once, is ignored: exit 130 (not 143), one line, and
+    the finished scenarios still a run."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    args = ["baseline", "--scenario", "table", "--episodes", "100", "--seed", "1", "--out", "bl"]
+    proc = subprocess.Popen([sys.executable, "-m", "tornadodrone.cli", *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
+    try:
+        for line in proc.stdout:
+            if line.startswith("LMPL:"):  # SPL's folder written
+                break
+        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signal.SIGINT)
+        rest = proc.stdout.read()
+        proc.wait(timeout=120)
+    finally:
+        proc.kill()
+    errors = [ln for ln in rest.splitlines() if ln.startswith("error:")]
+    assert proc.returncode == 130 and "Traceback" not in rest, (proc.returncode, rest[-2000:])
+    assert len(errors) == 1 and "bl holds the" in errors[0], errors
+    meta = json.loads((tmp_path / "bl" / "run.json").read_text())
+    assert meta["scenarios"][0] == "SPL"
+    folders = {p.name for p in (tmp_path / "bl").iterdir() if p.is_dir()}
+    assert folders == {s.lower() for s in meta["scenarios"]}  # no half-written scenario folder beside them
+
+
+def test_a_scenario_whose_writing_fails_leaves_no_half_written_folder(tmp_path, monkeypatch):
+    from tornadodrone import runfolder
+
+    run = _one_run(tmp_path)
+    sc = runfolder.read_run(run).scenarios["SPL"]
+    traces = sc.traces()
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(runfolder.np, "savez_compressed", full_disk)
+    with pytest.raises(OSError):
+        runfolder.write_scenario(tmp_path / "new" / "spl", load_profile_of(sc), sc.episodes, traces, sc.summary)
+    assert not (tmp_path / "new" / "spl").exists()
+
+
+def load_profile_of(sc):
+    from tornadodrone.profiles import load_profile
+
+    return load_profile(sc.folder / "profile.yaml")
+
+
 # --- run files that are not what they claim ------------------------------------------------------
 def _one_run(tmp_path):
     from tornadodrone.ekf import EkfPidBaseline

@@ -105,8 +105,9 @@ class _Commands(TyperGroup):
             return self._invoke(ctx)
         finally:
             release_folders()  # the command's output folders, for the next command in this process
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+            for sig, handler in previous.items():  # unless a signal ended the command: then the exit is near,
+                if signal.getsignal(sig) is raise_interrupt:  # and a second one stays ignored until it
+                    signal.signal(sig, handler)
 
     def _invoke(self, ctx):  # noqa: ANN001, ANN202
         try:
@@ -172,13 +173,16 @@ def _tolerant_output() -> None:
             pass
 
 
-def _sigterm_as_ctrl_c():  # noqa: ANN202 - a signal handler, or None
+def _sigterm_as_ctrl_c() -> dict:
     """SIGTERM ends a command as Ctrl-C does: its ``finally`` blocks flush and release what it holds, one line,
-    exit 130 (a flight lands; the emulator stops, exit 0: each installs its own). Returns the handler it replaced,
-    or None where it left the signal alone (not the main thread, or a handler already set)."""
-    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
-        return None
-    return signal.signal(signal.SIGTERM, raise_interrupt)
+    exit 130 (a flight lands; the emulator stops, exit 0: each installs its own); after the first, either signal
+    is ignored (:func:`raise_interrupt`). Returns ``{signal: handler it replaced}``, empty where it left the
+    signals alone (not the main thread, or handlers of someone else's already set)."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    defaults = {signal.SIGTERM: signal.SIG_DFL, signal.SIGINT: signal.default_int_handler}
+    return {sig: signal.signal(sig, raise_interrupt) for sig, default in defaults.items()
+            if signal.getsignal(sig) == default}  # fmt: skip
 
 
 app = typer.Typer(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import errno
 import os
+import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 from enum import IntEnum
@@ -57,8 +58,19 @@ class Interrupted(TornadoError):
 
 
 def raise_interrupt(signum: int, frame: object) -> None:
-    """A signal handler that ends the command as Ctrl-C does (a ``KeyboardInterrupt``: ``finally`` blocks run)."""
+    """A signal handler that ends the command as Ctrl-C does (a ``KeyboardInterrupt``: ``finally`` blocks run).
+
+    One signal ends the command: from the first on, SIGINT and SIGTERM are ignored while it winds down, so a
+    second one (an impatient Ctrl-C, a supervisor's repeated SIGTERM) cannot cut short the writing of what
+    finished, nor kill the process with 143 after its handler is gone.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):  # a no-op, not SIG_IGN: a signal already pending would then
+        signal.signal(sig, _ignore_signal)  # print CPython's "ignored due to race condition" traceback
     raise KeyboardInterrupt
+
+
+def _ignore_signal(signum: int, frame: object) -> None:
+    """The handler after :func:`raise_interrupt` fired: the command is already ending."""
 
 
 def refuse_special_file(path: str | Path) -> None:

@@ -19,6 +19,7 @@ numbers belong; traces.npz has every key with its shape. A folder that fails rai
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -190,6 +191,9 @@ def _no_constant(name: str) -> None:
 # ---------------------------------------------------------------------------------------- writer
 
 
+SCENARIO_FILES = ("profile.yaml", "episodes.csv", "traces.npz", "summary.json")
+
+
 def write_scenario(
     folder: Path, profile: Profile, episodes: pd.DataFrame, traces: dict[str, np.ndarray], summary: dict
 ) -> Path:
@@ -209,15 +213,24 @@ def write_scenario(
     if problem:
         raise ValueError(f"traces: {problem}")
     folder = Path(folder)
+    made = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
-    with writing(folder / "profile.yaml"):
-        dump_profile(profile, folder / "profile.yaml")
-    with writing(folder / "episodes.csv"):
-        episodes.to_csv(folder / "episodes.csv", index=False)
-    with writing(folder / "traces.npz"):
-        np.savez_compressed(folder / "traces.npz", **{k: traces[k] for k in TRACE_KEYS})
-    with writing(folder / "summary.json"):
-        (folder / "summary.json").write_text(strict_json(summary))
+    try:
+        with writing(folder / "profile.yaml"):
+            dump_profile(profile, folder / "profile.yaml")
+        with writing(folder / "episodes.csv"):
+            episodes.to_csv(folder / "episodes.csv", index=False)
+        with writing(folder / "traces.npz"):
+            np.savez_compressed(folder / "traces.npz", **{k: traces[k] for k in TRACE_KEYS})
+        with writing(folder / "summary.json"):
+            (folder / "summary.json").write_text(strict_json(summary))
+    except BaseException:  # a full disk, a file-size limit, Ctrl-C: no half-written scenario stays behind
+        for name in SCENARIO_FILES:
+            (folder / name).unlink(missing_ok=True)
+        if made:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
     return folder
 
 
