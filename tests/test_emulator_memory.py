@@ -72,14 +72,25 @@ def test_the_eeprom_holds_the_factory_radio_configuration_and_survives_a_restart
         assert emu.world.params.ctrl.cf.rate_kp_rp == 200.0  # and the controller flies it
 
 
-@pytest.mark.parametrize("text", ['{"eeprom": "zz"}',
-                                  json.dumps({"eeprom": fm.eeprom_image().hex(), "stored_params": {},
-                                              "lighthouse": {"geo": {"0": "00ff"}}})])  # fmt: skip
-def test_a_corrupt_state_file_is_refused_naming_it(tmp_path, text):
+def _state(stored: dict) -> str:
+    return json.dumps({"eeprom": fm.eeprom_image().hex(), "stored_params": stored})
+
+
+@pytest.mark.parametrize(("text", "names"), [
+    ('{"eeprom": "zz"}', ""),
+    (json.dumps({"eeprom": fm.eeprom_image().hex(), "stored_params": {}, "lighthouse": {"geo": {"0": "00ff"}}}),
+     "lighthouse geo"),
+    (_state({"posCtlPid.thrustBase": float("nan")}), "stored param posCtlPid.thrustBase"),
+    (_state({"pid_rate.roll_kp": 1e308}), "stored param pid_rate.roll_kp"),  # beyond a float32
+    (_state({"pid_rate.roll_kp": "1e5"}), "stored param pid_rate.roll_kp"),  # text, not a number
+    (_state({"posCtlPid.thrustBase": 1e9}), "stored param posCtlPid.thrustBase"),  # beyond its uint16
+])  # fmt: skip
+def test_a_corrupt_state_file_is_refused_naming_it(tmp_path, text, names):
     state = tmp_path / "cf.json"
     state.write_text(text)
-    with pytest.raises(ValueError, match="cf.json: not an emulator state file"):
+    with pytest.raises(ValueError, match="cf.json: not an emulator state file") as exc:
         _emulator(state)
+    assert names in str(exc.value)
 
 
 def test_each_deck_present_has_a_valid_one_wire_memory_that_can_be_rewritten():

@@ -167,6 +167,20 @@ def _pack_value(type_id: int, value: float, formats: dict[int, str]) -> bytes:
     return struct.pack(fmt, min(hi, max(lo, v)))
 
 
+def _stored_value(name: str, value: object) -> float:
+    """A stored param's value from a state file: a finite number its type holds (ValueError naming it else)."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"stored param {name}: {value!r} is not a finite number")
+    param = toc.PARAM_TOC[toc.param_index(*name.split(".", 1))]
+    fmt = toc.PARAM_FORMATS[param.type_id]
+    if fmt in ("<f", "<e"):
+        if abs(value) > (3.4028234e38 if fmt == "<f" else 65504.0):
+            raise ValueError(f"stored param {name}: {value!r} does not fit its {fmt[1]} type")
+    elif value != int(value) or struct.unpack(fmt, _pack_value(param.type_id, value, toc.PARAM_FORMATS))[0] != value:
+        raise ValueError(f"stored param {name}: {value!r} is not a whole number its type holds")
+    return float(value)
+
+
 def _grow_receive_buffer(sock: socket.socket) -> None:
     """A receive buffer that holds cflib's 1000-echo link test; the kernel caps it at rmem_max unless forced."""
     for opt in (SO_RCVBUFFORCE, socket.SO_RCVBUF):
@@ -445,7 +459,8 @@ class CrazyflieEmulator:
         try:
             raw = jsonfile.loads(path.read_text())
             eeprom = bytearray.fromhex(raw["eeprom"])
-            stored = {toc.param_index(*name.split(".", 1)): float(v) for name, v in raw["stored_params"].items()}
+            stored = {toc.param_index(*name.split(".", 1)): _stored_value(name, v)
+                      for name, v in raw["stored_params"].items()}  # fmt: skip
             for kind, size in (("geo", fm.LH_GEO_BYTES), ("calib", fm.LH_CALIB_BYTES)):
                 for bs, text in raw.get("lighthouse", {}).get(kind, {}).items():  # a state file may predate it
                     struct_bytes = bytes.fromhex(text)
