@@ -981,6 +981,9 @@ def test_check_refuses_to_overwrite_its_own_input(tmp_path):
 
     mine = tmp_path / "mine.yaml"
     mine.write_text("# my notes\nname: mine\n")
-    r = CliRunner().invoke(app, ["check", str(mine), "--resolved", str(mine)])
-    assert r.exit_code == 2 and "is the profile being checked" in r.stderr
-    assert mine.read_text() == "# my notes\nname: mine\n"
+    os.link(mine, tmp_path / "hard.yaml")  # the same file under another name
+    (tmp_path / "soft.yaml").symlink_to(mine)
+    for target in (mine, tmp_path / "hard.yaml", tmp_path / "soft.yaml"):
+        r = CliRunner().invoke(app, ["check", str(mine), "--resolved", str(target)])
+        assert r.exit_code == 2 and "is the profile being checked" in r.stderr
+        assert mine.read_text() == "# my notes\nname: mine\n"

@@ -300,7 +300,7 @@ def check(
     """Validate a profile (a sweep profile too); print its name and task, or one line naming the bad field (exit 2)."""
     try:
         profile = resolve_profile(profile)
-        if resolved is not None and Path(str(profile)).resolve() == Path(resolved).resolve():
+        if resolved is not None and _same_file(Path(str(profile)), Path(resolved)):
             _fail(f"--resolved {resolved}: is the profile being checked; write the resolved form elsewhere")
         data = read_yaml_file(profile)
         if isinstance(data, dict) and "base" in data:  # a sweep profile: its own fields, then its base's
@@ -317,6 +317,16 @@ def check(
         f"impeller {env.wind.impeller.rpm:.0f} rpm, training wind {'on' if env.wind.training else 'off'}, "
         f"{env.policy_hz} Hz policy over {env.physics_hz} Hz physics"
     )
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name one file: one path, a symbolic or a hard link."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return a.samefile(b)
+    except OSError:  # either missing: not the same file
+        return False
 
 
 def _check_sweep(data: dict, path: Path, resolved: Path | None) -> None:
