@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
+
+
+def default_sigint() -> None:
+    """In the child before it starts: Ctrl-C's default, which a shell's background job (a CI runner's
+    ``make test &``) inherits as ignored, so that the command under test installs its own handler."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def signal_on_line(args: list[str], cwd: Path, ready: Callable[[str], bool], sig: int,
@@ -15,7 +22,7 @@ def signal_on_line(args: list[str], cwd: Path, ready: Callable[[str], bool], sig
     Returns (exit code, the output after that line, its ``error:`` lines).
     """
     proc = subprocess.Popen([sys.executable, "-m", "tornadodrone.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
+                            stderr=subprocess.STDOUT, text=True, env=env, preexec_fn=default_sigint)  # fmt: skip
     try:
         for line in proc.stdout:
             if ready(line):

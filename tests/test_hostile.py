@@ -28,7 +28,7 @@ import pandas as pd
 import pytest
 from safetensors import safe_open
 from safetensors.numpy import save_file
-from signalled import signal_on_line
+from signalled import default_sigint, signal_on_line
 from typer.testing import CliRunner
 
 from tornadodrone.cli import app
@@ -885,7 +885,7 @@ def test_a_second_signal_while_the_first_winds_down_changes_nothing(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     args = ["baseline", "--scenario", "table", "--episodes", "100", "--seed", "1", "--out", "bl"]
     proc = subprocess.Popen([sys.executable, "-m", "tornadodrone.cli", *args], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
+                            stderr=subprocess.STDOUT, text=True, env=env, preexec_fn=default_sigint)  # fmt: skip
     try:
         for line in proc.stdout:
             if line.startswith("LMPL:"):  # SPL's folder written
