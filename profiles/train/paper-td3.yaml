@@ -24,6 +24,6 @@ train:
   gradient_steps: 1
   action_noise: 0.1
   fused_adam: false
-  torch_threads: 2
+  torch_threads: 1
   eval_every_steps: 100000
   checkpoint_every_s: 300

@@ -44,7 +44,7 @@ train:
   policy_delay: 2
   action_noise: 0.1
   fused_adam: true
-  torch_threads: 2
+  torch_threads: 1
   eval_every_steps: 75000
   eval_episodes: 40
   eval_scenarios: [lmpl, cmpl, ctl, chase]

@@ -48,7 +48,7 @@ train:
   action_noise: 0.1
   fused_adam: true
   zero_init_actor: true
-  torch_threads: 2
+  torch_threads: 1
   eval_every_steps: 75000
   eval_episodes: 40
   eval_scenarios: [lmpl, cmpl, ctl, chase]

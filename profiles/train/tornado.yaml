@@ -23,7 +23,8 @@
 #   - reward: zeta 0.5 and a time penalty 0.2 (landing pays), the success bonus falls to 0 over the
 #     first 8 cm of offset (precision_scale_m, weight 1.0) and being off-centre within 0.3 m above the
 #     pad costs 2 per m per step (centring_k): the paper scores precision, so the reward does too;
-#   - net 128-128 on two torch threads, 32 envs, 8 gradient steps of batch 256 per VecEnv step,
+#   - net 128-128 on one torch thread (two run 9 % faster on an idle 2-core machine and 3.2x slower
+#     beside one busy process: benchmarks/bench_threads.py), 32 envs, 8 gradient steps of batch 256 per VecEnv step,
 #     lr 3e-4, exploration noise 0.1 (1 cm), learning from 5 k steps, 450 k steps: on 2 cores the
 #     gradient step is the cost (3.7 ms at 128-128 against 10 ms at 256-256 on one thread), and
 #     the paper's 512-512-256-128 at 5 M steps would take a day. Offsets still fall between 300 k
@@ -67,7 +68,7 @@ train:
   action_noise: 0.1
   fused_adam: true
   zero_init_actor: true
-  torch_threads: 2
+  torch_threads: 1
   eval_every_steps: 75000
   eval_episodes: 40
   eval_scenarios: [lmpl, cmpl, ctl, chase]
