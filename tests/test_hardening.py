@@ -632,3 +632,30 @@ def test_a_wrongly_typed_value_says_what_yaml_read(tmp_path, text, needles):
     for needle in needles:
         assert needle in str(exc.value), str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("command", ["eval", "baseline", "train"])
+def test_a_refused_out_folder_is_left_as_it_was_without_a_lock_file(tmp_path, command):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("my notes\n")
+    args = {"eval": ["eval", "--scenario", "spl", "--episodes", "1"],
+            "baseline": ["baseline", "--scenario", "spl", "--episodes", "1"],
+            "train": ["train", "--steps", "10"]}[command]  # fmt: skip
+    assert "already holds files" in error_line(invoke(*args, "--out", out))
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_a_scenario_named_as_the_run_folders_own_file_is_refused_before_it_flies(tmp_path):
+    (tmp_path / "r.yaml").write_text('name: "Run.JSON"\n')
+    line = error_line(invoke("eval", "--scenario", tmp_path / "r.yaml", "--episodes", "1", "--out", tmp_path / "o"))
+    assert "r.yaml" in line and "the run folder's own file" in line and not (tmp_path / "o").exists()
+
+
+def test_report_out_inside_an_input_run_is_refused(tmp_path):
+    out = tmp_path / "ev"
+    assert invoke("eval", "--scenario", "spl", "--episodes", "1", "--seed", "1", "--out", out).exit_code == 0
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    line = error_line(invoke("report", out, "--out", out / "spl", "--force"))
+    assert "lies inside the input folder" in line
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before

@@ -297,6 +297,7 @@ def test_eval_guidance_changes_the_law_and_is_recorded(tmp_path):
     for bad, says in ((["--guidance", "nope=1"], "--guidance nope: not a guidance field"),
                       (["--guidance", "lookahead_s=-1"], "--guidance lookahead_s:"),
                       (["--guidance", "lookahead_s"], "write FIELD=VALUE"),
-                      (["--guidance", "lookahead_s=fast"], "is not a number or null")):  # fmt: skip
+                      (["--guidance", "lookahead_s=fast"], "is not a number or null"),
+                      (["--guidance", "lookahead_s=0.2", "--guidance", "lookahead_s=0.9"], "given twice")):  # fmt: skip
         res = CliRunner().invoke(app, ["eval", "--scenario", "spl", "--episodes", "1", *bad])
         assert res.exit_code == 2 and says in res.output, res.output

@@ -394,8 +394,13 @@ def _load_scenarios(scenarios: list[str] | None, controller: str | None = None,
     except ProfileError as exc:
         _fail(str(exc))
         raise  # unreachable
+    from tornadodrone.runfolder import scenario_name_problem
+
     names: dict[str, str] = {}
     for prof, path in zip(profiles, dict.fromkeys(paths), strict=True):
+        problem = scenario_name_problem(prof.name)
+        if problem:  # before anything flies: its folder could not be written afterwards
+            _fail(f"--scenario {path}: {problem}")
         if prof.name.lower() in names:  # each scenario is a folder of the run, named after it
             _fail(f"--scenario: {path} and {names[prof.name.lower()]} are both named {prof.name!r}")
         names[prof.name.lower()] = str(path)
@@ -619,6 +624,8 @@ def _guidance_changes(items: list[str]) -> dict[str, object]:
         field, text = field.strip(), text.strip()
         if not eq or not field:
             _fail(f"--guidance {item!r}: write FIELD=VALUE (e.g. residual_xy_turn_window_s=0)")
+        if field in changes:  # which one flies would be the order's accident
+            _fail(f"--guidance {field}: given twice; give each field once")
         if text.lower() in ("null", "none"):
             changes[field] = None
             continue

@@ -7,6 +7,7 @@ long is one line (exit 2) and never a traceback after minutes of work.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -72,15 +73,15 @@ def run_entries(scenario_dirs: Iterable[str]) -> list[str]:
 
 
 def refuse_output_over_inputs(out: Path, inputs: Iterable[Path], option: str = "--out") -> None:
-    """Raise :class:`BadInputError` when ``out`` is one of ``inputs`` or holds one: with ``--force`` the
-    folder's manifest would name the input's own files (an eval's ``run.json`` and scenario folders) for removal,
-    and without it the output would mix into the input."""
+    """Raise :class:`BadInputError` when ``out`` is one of ``inputs``, holds one or lies inside one: with
+    ``--force`` the folder's manifest would name the input's own files (an eval's ``run.json`` and scenario
+    folders) for removal, and without it the output would mix into the input."""
     target = Path(out).resolve()
     for folder in inputs:
         src = Path(folder).resolve()
-        if src == target or target in src.parents:
-            raise BadInputError(f"{option} {out}: {'is' if src == target else 'holds'} the input folder {folder}; "
-                                f"choose another {option}")  # fmt: skip
+        if src == target or target in src.parents or src in target.parents:
+            how = "is" if src == target else "holds" if target in src.parents else "lies inside"
+            raise BadInputError(f"{option} {out}: {how} the input folder {folder}; choose another {option}")
 
 
 def _recorded(path: Path) -> set[str]:
@@ -122,6 +123,27 @@ def prepare_output_folder(
     """
     path = Path(path)
     owned = list(owned) if owned is not None else None
+    made, had_lock = not path.exists(), (path / LOCK).exists()
+    try:
+        return _prepare(path, force, owned, advice)
+    except BadInputError:  # refused: the folder is left as it was, with no lock file of ours in it
+        if not had_lock and (path / LOCK).exists():
+            _unlock(path)
+            with contextlib.suppress(OSError):
+                (path / LOCK).unlink()
+        if made:
+            with contextlib.suppress(OSError):
+                path.rmdir()
+        raise
+
+
+def _unlock(path: Path) -> None:
+    fd = _held.pop(path.resolve(), None)
+    if fd is not None:
+        os.close(fd)
+
+
+def _prepare(path: Path, force: bool, owned: list[str] | None, advice: str) -> Path:
     try:
         if path.exists() and not path.is_dir():
             raise BadInputError(f"{path}: exists and is not a folder")

@@ -105,6 +105,9 @@ class RunFolderError(BadInputError):
 MAX_SCENARIO_NAME = 100
 
 
+RUN_LEVEL_FILES = ("run.json",)  # beside the scenario folders; a scenario's folder may not take their names
+
+
 def scenario_name_problem(name: object) -> str | None:
     """Why ``name`` cannot name a scenario folder (a path part, a control character, too long), or None.
 
@@ -119,6 +122,8 @@ def scenario_name_problem(name: object) -> str | None:
         name.encode("utf-8")
     except UnicodeEncodeError:  # a lone surrogate (JSON's "\ud800"): no file system can name it
         return f"scenario name {ascii(name)} is not valid Unicode text"
+    if name.lower() in RUN_LEVEL_FILES:
+        return f"scenario name {name!r} is the name of the run folder's own file"
     if name.startswith(".") or any(c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name):
         return (f"scenario name {name!r} is not a plain folder name (no '/', '\\', control characters, "
                 "or a leading '.')")  # fmt: skip
