@@ -278,3 +278,11 @@ def test_a_checkpoint_gives_back_the_optimizers_exactly_without_pickle(tmp_path)
             for field, value in entry.items():
                 assert torch.equal(back["state"][index][field], value), (name, index, field)
         assert json.loads(json.dumps(back["param_groups"])) == json.loads(json.dumps(saved["param_groups"]))
+
+
+def test_report_refuses_a_bad_training_profile_before_writing_anything(run, tmp_path):
+    text = (run / "profile.yaml").read_text()
+    (run / "profile.yaml").write_text(text.replace("env:\n", "env:\n  bogus_field: 1\n", 1))
+    line = error_line(invoke("report", run, "--out", tmp_path / "rep"))
+    assert str(run / "profile.yaml") in line and "bogus_field" in line
+    assert not (tmp_path / "rep").exists()

@@ -150,6 +150,9 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
         for sc in run.scenarios.values():
             load_profile(sc.folder / "profile.yaml")
             sc.traces()
+    # the reward figure's profile too (a training run's own, else the first scenario's)
+    cfg_source = trains[0].folder if trains else next(iter(evals[0].scenarios.values())).folder if evals else None
+    cfg = load_profile(cfg_source / "profile.yaml").env if cfg_source else None
     if prepare is not None:
         prepare()
     scenarios = {name for r in evals for name in r.scenarios}
@@ -210,8 +213,6 @@ def build_report(run_dirs: list[Path], out_dir: Path, formats: tuple[str, ...] =
                                     train_names[id(run)])  # fmt: skip
         md.append(f"![training ({train_names[id(run)]})](figures/{p.name})")
         step(f"training figure {train_names[id(run)]}")
-    cfg_source = trains[0].folder if trains else next(iter(evals[0].scenarios.values())).folder if evals else None
-    cfg = load_profile(cfg_source / "profile.yaml").env if cfg_source else None
     if cfg is not None:
         p = figures.reward_figure(cfg, fig_dir / "reward.png")
         md.append(f"![reward function](figures/{p.name})")
