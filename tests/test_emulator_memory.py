@@ -93,6 +93,12 @@ def test_a_corrupt_state_file_is_refused_naming_it(tmp_path, text, names):
     assert names in str(exc.value)
 
 
+def test_a_state_file_in_a_missing_folder_is_refused_at_start(tmp_path):
+    """Else a stored param would be acknowledged to cflib and lost."""
+    with pytest.raises(ValueError, match="its folder .* does not exist"):
+        _emulator(tmp_path / "nodir" / "cf.json")
+
+
 def test_each_deck_present_has_a_valid_one_wire_memory_that_can_be_rewritten():
     from cflib.crazyflie.mem import MemoryElement
 

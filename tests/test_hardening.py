@@ -659,3 +659,14 @@ def test_report_out_inside_an_input_run_is_refused(tmp_path):
     line = error_line(invoke("report", out, "--out", out / "spl", "--force"))
     assert "lies inside the input folder" in line
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+
+
+def test_replay_out_does_not_overwrite_a_file_without_force(tmp_path):
+    run = tmp_path / "ev"
+    assert invoke("eval", "--scenario", "spl", "--episodes", "1", "--seed", "1", "--out", run).exit_code == 0
+    keep = tmp_path / "keep.gif"
+    keep.write_text("precious\n")
+    assert "pass --force" in error_line(invoke("replay", run, "--scenario", "spl", "--out", keep))
+    assert keep.read_text() == "precious\n"
+    res = invoke("replay", run, "--scenario", "spl", "--out", keep, "--force", "--fps", "2")
+    assert res.exit_code == 0 and keep.read_bytes()[:3] == b"GIF"

@@ -763,6 +763,7 @@ def replay(
     episode: Annotated[int, typer.Option(help="Episode index (0-based, as in episodes.csv).")] = 0,
     out: Annotated[Path | None, typer.Option(help=".gif or .mp4 (default: RUN/replay_<scenario>_ep<k>.gif).")] = None,
     fps: Annotated[float, typer.Option(help="Frames per simulated second, 0.1-1000 (plays in real time).")] = 10.0,
+    force: Annotated[bool, typer.Option(help="Overwrite an existing --out file.")] = False,
 ) -> None:
     """Watch an episode: a 3-D animation (drone, pad, impeller and wind arrows, time) from traces.npz."""
     from tornadodrone.report.replay import replay as write_replay
@@ -770,6 +771,8 @@ def replay(
 
     if not 0.1 <= fps <= 1000:  # also NaN and inf; below 0.1 a whole episode is one frame
         _fail(f"--fps: must be in 0.1-1000, got {fps}")
+    if out is not None and out.is_file() and not force:  # the default name, in the run, is replay's own
+        _fail(f"--out {out}: exists; pass --force to overwrite it, or choose another --out")
     try:
         with _counted("replay", "frames") as update:
             path = write_replay(run, scenario, episode, out, fps=fps, on_frame=update)

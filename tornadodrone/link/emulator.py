@@ -452,6 +452,10 @@ class CrazyflieEmulator:
         bytes}}``) of ``state_path``; (None, {}, empty) without one; ValueError if unreadable."""
         path = self.state_path
         lighthouse: dict[str, dict[int, bytes]] = {"geo": {}, "calib": {}}
+        if path is not None and not path.parent.is_dir():  # else a store would be told it succeeded, and lost
+            raise ValueError(f"{path}: its folder {path.parent} does not exist")
+        if path is not None and not os.access(path.parent, os.W_OK):
+            raise ValueError(f"{path}: its folder {path.parent} is not writable: nothing stored could be kept")
         if path is None or not path.exists():
             return None, {}, lighthouse
         if not path.is_file():  # a pipe would block the read
