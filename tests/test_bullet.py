@@ -82,3 +82,14 @@ def test_gui_needs_pybullet_physics():
 
     res = CliRunner().invoke(app, ["baseline", "--scenario", "spl", "--gui"])
     assert res.exit_code == 2 and "--physics pybullet" in res.output
+
+
+def test_a_refused_pybullet_run_says_one_line_not_pybullets_build_time_too(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "tornadodrone.cli", "baseline", "--scenario", "spl", "--episodes",
+                           "1", "--physics", "pybullet", "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: --physics pybullet"), proc.stderr

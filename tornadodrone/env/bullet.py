@@ -12,15 +12,39 @@ force. It is slow (one Python loop per drone and step) and meant for N of a few.
 
 from __future__ import annotations
 
+import os
 from importlib.resources import files
 
 import numpy as np
-import pybullet as pb
 
 from tornadodrone.env import controllers, dynamics, physics
 from tornadodrone.env import crazyflie as cf
 from tornadodrone.env.world import World, rot_to_quat
 from tornadodrone.profiles import EnvConfig
+
+
+def _import_quietly():  # noqa: ANN202 - the pybullet module
+    """pybullet, imported with file descriptor 2 on /dev/null: its C code prints its build time on stderr at import,
+    which would be a second line beside a command's one-line error."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr at all: nothing to keep clean
+        import pybullet
+
+        return pybullet
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        import pybullet
+
+        return pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+pb = _import_quietly()
 
 _URDF = str(files("tornadodrone.env") / "assets" / "cf2x.urdf")
 
