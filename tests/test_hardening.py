@@ -670,3 +670,16 @@ def test_replay_out_does_not_overwrite_a_file_without_force(tmp_path):
     assert keep.read_text() == "precious\n"
     res = invoke("replay", run, "--scenario", "spl", "--out", keep, "--force", "--fps", "2")
     assert res.exit_code == 0 and keep.read_bytes()[:3] == b"GIF"
+
+
+@pytest.mark.parametrize(("edit", "needle"), [
+    (("    scenario: lmpl", "    scenario: nosuch"), "nosuch: no such scenario"),
+    (("  uri: udp://127.0.0.1:19850", "  uri: udp://127.0.0.1:70000"), "flight.uri"),
+])  # fmt: skip
+def test_check_refuses_a_flight_profile_that_fly_would_refuse(tmp_path, edit, needle):
+    text = (ROOT / "profiles" / "flight" / "dry-run.yaml").read_text()
+    assert edit[0] in text
+    (tmp_path / "f.yaml").write_text(text.replace(edit[0], edit[1]))
+    assert needle in error_line(invoke("check", tmp_path / "f.yaml"))
+    ok = invoke("check", "flight/dry-run")
+    assert ok.exit_code == 0 and "a dry run of lmpl" in ok.output

@@ -309,14 +309,33 @@ def check(
         prof = parse_profile(data, str(profile))
     except BadInputError as exc:
         _fail(str(exc))
+    if prof.flight is not None:  # what `tornado fly` checks before it starts, so that ok means it would
+        _check_flight(prof)
     if resolved is not None:  # first: "ok" is said only when all that was asked is done
         dump_profile(prof, resolved)
+    if prof.flight is not None:
+        f = prof.flight
+        flown = f"a dry run of {f.emulator.scenario}" if f.emulator is not None else "a real Crazyflie"
+        console.print(f"{profile}: ok — '{prof.name}', flight over {f.uri}, mocap {f.mocap.type}, {flown}")
+        return
     env = prof.env
     console.print(
         f"{profile}: ok — '{prof.name}', pad {'/'.join(env.pad.motions)}, "
         f"impeller {env.wind.impeller.rpm:.0f} rpm, training wind {'on' if env.wind.training else 'off'}, "
         f"{env.policy_hz} Hz policy over {env.physics_hz} Hz physics"
     )
+
+
+def _check_flight(prof: Profile) -> None:
+    """A flight section's link URI and dry-run scenario, as ``tornado fly`` checks them (exit 2 if bad)."""
+    from tornadodrone.link.crazyflie_link import check_uri
+
+    try:
+        check_uri(prof.flight.uri, resolve=False)
+        if prof.flight.emulator is not None and len(resolve_scenarios(prof.flight.emulator.scenario)) != 1:
+            _fail(f"flight.emulator.scenario: one scenario, not {prof.flight.emulator.scenario!r}")
+    except BadInputError as exc:
+        _fail(str(exc))
 
 
 def _same_file(a: Path, b: Path) -> bool:
