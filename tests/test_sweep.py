@@ -148,6 +148,9 @@ def test_killed_sweep_resumes_and_finishes_every_trial(tmp_path):
         ({"search": {"method": "optuna", "space": {"train.gamma": {"grid": [0.9]}}}}, "cannot search a grid"),
         ({"seeds": [1, 2], "search": {"method": "optuna", "space": {"train.gamma": {"uniform": [0.9, 0.99]}}}},
          "optuna takes one seed"),
+        ({"search": {"space": {"train.learning_rate": {"uniform": [0.001, 0.01]}}}}, "does not search"),
+        ({"search": {"space": {"seed": {"grid": [5, 6]}}}}, "search.space.seed: the training seeds are `seeds`"),
+        ({"search": {"space": {"train.learning_rate": {"grid": [0.001, 0.001]}}}}, "a value listed twice"),
     ],
 )  # fmt: skip
 def test_bad_sweep_profile_is_one_line_naming_file_and_field(tmp_path, sweep, message):

@@ -122,6 +122,14 @@ class SweepProfile(StrictModel):
 
     @model_validator(mode="after")
     def _methods(self) -> SweepProfile:
+        if "seed" in self.search.space:
+            raise ValueError("search.space.seed: the training seeds are `seeds`, not a searched parameter")
+        for name, param in self.search.space.items():
+            if param.kind == "grid" and len({repr(v) for v in param.grid}) != len(param.grid):
+                raise ValueError(f"search.space.{name}.grid: a value listed twice would train the same trial twice")
+            if self.search.method == "grid" and param.kind != "grid":
+                raise ValueError(f"search.space.{name}: {param.kind} draws at random, which search.method grid does "
+                                 "not search; list the values with grid, or use method optuna")  # fmt: skip
         if self.search.method == "optuna":
             if len(self.seeds) != 1:
                 raise ValueError("search.method optuna takes one seed (confirm the best trial with a grid over seeds)")
