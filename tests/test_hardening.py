@@ -241,7 +241,8 @@ def test_read_only_out_folder_on_disk_is_one_line(tmp_path):
 
 def test_report_out_onto_a_file_is_one_line(tmp_path):
     (tmp_path / "afile").write_text("")
-    assert "not a folder" in error_line(invoke("report", tmp_path, "--out", tmp_path / "afile"))
+    (tmp_path / "runs").mkdir()
+    assert "not a folder" in error_line(invoke("report", tmp_path / "runs", "--out", tmp_path / "afile"))
 
 
 def test_existing_run_folder_needs_force_and_force_removes_stale_scenarios(tmp_path):

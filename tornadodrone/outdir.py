@@ -73,13 +73,15 @@ def run_entries(scenario_dirs: Iterable[str]) -> list[str]:
 
 
 def refuse_output_over_inputs(out: Path, inputs: Iterable[Path], option: str = "--out") -> None:
-    """Raise :class:`BadInputError` when ``out`` is one of ``inputs``, holds one or lies inside one: with
-    ``--force`` the folder's manifest would name the input's own files (an eval's ``run.json`` and scenario
-    folders) for removal, and without it the output would mix into the input."""
+    """Raise :class:`BadInputError` when ``out`` is one of ``inputs``, holds one, or lies inside an eval, baseline
+    or fly run (a ``run.json``): with ``--force`` the folder's manifest would name the input's own files (an
+    eval's ``run.json`` and scenario folders) for removal, and without it the output would mix into the input. A
+    report inside a sweep or training folder is allowed."""
     target = Path(out).resolve()
     for folder in inputs:
         src = Path(folder).resolve()
-        if src == target or target in src.parents or src in target.parents:
+        inside_a_run = src in target.parents and (src / "run.json").is_file()  # into its scenario folders
+        if src == target or target in src.parents or inside_a_run:
             how = "is" if src == target else "holds" if target in src.parents else "lies inside"
             raise BadInputError(f"{option} {out}: {how} the input folder {folder}; choose another {option}")
 
