@@ -684,3 +684,9 @@ def test_check_refuses_a_flight_profile_that_fly_would_refuse(tmp_path, edit, ne
     assert needle in error_line(invoke("check", tmp_path / "f.yaml"))
     ok = invoke("check", "flight/dry-run")
     assert ok.exit_code == 0 and "a dry run of lmpl" in ok.output
+
+
+def test_train_refuses_a_flight_profile_that_would_train_on_defaults(tmp_path):
+    line = error_line(invoke("train", "--profile", ROOT / "profiles" / "flight" / "dry-run.yaml",
+                             "--out", tmp_path / "t"))  # fmt: skip
+    assert "dry-run.yaml: a flight profile" in line and not (tmp_path / "t").exists()

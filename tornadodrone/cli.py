@@ -326,6 +326,17 @@ def check(
     )
 
 
+def _training_profile(name: str) -> Profile:
+    """The training profile ``name``; a flight profile (a ``flight`` section and no ``train`` one) is refused, for
+    it would train on every default and ignore its flight."""
+    path = resolve_profile(name, "train")
+    data = read_yaml_file(path)
+    if isinstance(data, dict) and "flight" in data and "train" not in data:
+        _fail(f"{path}: a flight profile (a flight section, no train section); train takes a training profile, "
+              "e.g. profiles/train/tornado.yaml")  # fmt: skip
+    return parse_profile(data, str(path))
+
+
 def _check_flight(prof: Profile) -> None:
     """A flight section's link URI and dry-run scenario, as ``tornado fly`` checks them (exit 2 if bad)."""
     from tornadodrone.link.crazyflie_link import check_uri
@@ -1013,10 +1024,10 @@ def train_cmd(
             _fail(f"--out {out} with --resume {resume}: a resumed run stays in its folder (give --resume alone)")
         if seeds != 1:
             _fail(f"--seeds {seeds} with --resume: resume one seed's run folder at a time (--resume OUT/seed-<S>)")
-        prof, out = (load_profile(resolve_profile(profile, "train")) if profile is not None else None), resume
+        prof, out = (_training_profile(profile) if profile is not None else None), resume
         _train_one(prof, out, steps, seed, True, eval_episodes)
         return
-    prof = load_profile(resolve_profile("tornado" if profile is None else profile, "train"))
+    prof = _training_profile("tornado" if profile is None else profile)
     out = out or Path("runs") / f"train-{time.strftime('%Y%m%d-%H%M%S')}"
     first = prof.seed if seed is None else seed
     if seeds == 1:
