@@ -82,8 +82,9 @@ def refuse_special_file(path: str | Path) -> None:
         raise BadInputError(f"{p}: not a regular file (a pipe or a device)")
 
 
-def why_missing(path: str | Path, default: str) -> str:
-    """Why ``path`` does not exist as a file: a loop of symbolic links, a link to nothing, or ``default``."""
+def why_not_a_file(path: str | Path, missing: str) -> str:
+    """Why ``path`` cannot be read as a file: not a regular file (a folder, a pipe), a loop of symbolic links, a
+    link to nothing, or ``missing``."""
     try:
         os.stat(path)
     except OSError as exc:
@@ -91,7 +92,8 @@ def why_missing(path: str | Path, default: str) -> str:
             return "a loop of symbolic links"
         if os.path.islink(path):
             return f"a symbolic link to {os.readlink(path)}, which does not exist"
-    return default
+        return missing
+    return "not a regular file"
 
 
 @contextmanager

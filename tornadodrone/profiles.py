@@ -30,7 +30,7 @@ from pydantic import (
     model_validator,
 )
 
-from tornadodrone.errors import BadInputError, refuse_special_file, why_missing
+from tornadodrone.errors import BadInputError, refuse_special_file, why_not_a_file
 
 
 class ProfileError(BadInputError):
@@ -1114,8 +1114,7 @@ def resolve_profile(name: str | Path, kind: str = "") -> ProfilePath:
     path = Path(name)
     if path.suffix in (".yaml", ".yml") or path.is_file() or path.is_symlink():
         if not path.is_file():  # a pipe or a device would block the read
-            what = "not a regular file" if path.exists() else why_missing(path, "no such profile file")
-            raise ProfileError(f"{path}: {what}")
+            raise ProfileError(f"{path}: {why_not_a_file(path, 'no such profile file')}")
         return path
     for d in profile_dirs():
         candidate = (d / kind if kind else d) / f"{name}.yaml"

@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from tornadodrone.env.world import quat_to_rpy
-from tornadodrone.errors import BadInputError, why_missing
+from tornadodrone.errors import BadInputError, why_not_a_file
 
 MOTOR_COLUMNS: tuple[str, ...] = ("motor_motor_m1", "motor_motor_m2", "motor_motor_m3", "motor_motor_m4")
 ESTIMATE_COLUMNS: tuple[str, ...] = (
@@ -284,7 +284,7 @@ def read_flight(path: Path | str) -> pd.DataFrame:
     if not (name.endswith(".csv") or name.endswith(".csv.gz")):
         raise BadInputError(f"{where}: not a .csv or .csv.gz file")
     if not p.exists():
-        raise BadInputError(f"{where}: {why_missing(p, 'no such file')}")
+        raise BadInputError(f"{where}: {why_not_a_file(p, 'no such file')}")
     if not p.is_file():
         raise BadInputError(f"{where}: not a file")
     try:

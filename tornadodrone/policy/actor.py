@@ -17,7 +17,7 @@ import numpy as np
 from safetensors.numpy import load, save_file
 
 from tornadodrone import jsonfile
-from tornadodrone.errors import BadInputError, why_missing
+from tornadodrone.errors import BadInputError, why_not_a_file
 from tornadodrone.profiles import MAX_RATE_HZ, ProfileError, parse_profile_text
 
 FORMAT = "tornadodrone-actor/1"
@@ -80,8 +80,7 @@ class MlpActor:
         if path.is_dir():
             raise PolicyError(f"{path}: is a folder, not a policy file")
         if not path.is_file():  # a pipe or a device would block the read, or never end
-            what = "not a regular file" if path.exists() else why_missing(path, "policy file not found")
-            raise PolicyError(f"{path}: {what}")
+            raise PolicyError(f"{path}: {why_not_a_file(path, 'policy file not found')}")
         try:
             with path.open("rb") as f:
                 raw = f.read(MAX_FILE_BYTES + 1)

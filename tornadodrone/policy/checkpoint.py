@@ -25,7 +25,7 @@ from safetensors.torch import load_file, save_file
 from stable_baselines3 import TD3
 
 from tornadodrone import jsonfile
-from tornadodrone.errors import BadInputError, why_missing, writing
+from tornadodrone.errors import BadInputError, why_not_a_file, writing
 
 _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 _OPTIMIZERS = ("actor", "critic")
@@ -119,8 +119,7 @@ def _read_optimizers(path: Path) -> dict[str, dict]:
 def _read_file(path: Path, reader):
     """``reader(path)``, with any failure (a missing, truncated or foreign file) as a CheckpointError naming it."""
     if not path.is_file():  # a pipe or a device in its place would block the read
-        what = "not a regular file" if path.exists() else why_missing(path, "missing from the checkpoint")
-        raise CheckpointError(f"{path}: {what}")
+        raise CheckpointError(f"{path}: {why_not_a_file(path, 'missing from the checkpoint')}")
     try:
         return reader(path)
     except Exception as exc:  # noqa: BLE001 - numpy, zipfile, JSON and safetensors each raise their own
