@@ -43,6 +43,7 @@ from tornadodrone.profiles import (
     load_profile,
     parse_profile,
     read_yaml_file,
+    resolve_one_scenario,
     resolve_profile,
     resolve_scenarios,
     with_controller,
@@ -343,8 +344,8 @@ def _check_flight(prof: Profile) -> None:
 
     try:
         check_uri(prof.flight.uri, resolve=False)
-        if prof.flight.emulator is not None and len(resolve_scenarios(prof.flight.emulator.scenario)) != 1:
-            _fail(f"flight.emulator.scenario: one scenario, not {prof.flight.emulator.scenario!r}")
+        if prof.flight.emulator is not None:
+            resolve_one_scenario(prof.flight.emulator.scenario, "flight.emulator.scenario")
     except BadInputError as exc:
         _fail(str(exc))
 

@@ -1141,6 +1141,15 @@ def resolve_scenarios(name: str) -> list[ProfilePath]:
     return paths
 
 
+def resolve_one_scenario(name: str, field: str) -> ProfilePath:
+    """The one scenario profile file ``name`` names (a world to fly); :class:`ProfileError` naming ``field`` for
+    ``all``, ``table`` or ``unseen``, and :func:`resolve_scenarios`' own for an unknown one."""
+    paths = resolve_scenarios(name)
+    if len(paths) != 1:
+        raise ProfileError(f"{field}: one scenario, not {name!r}")
+    return paths[0]
+
+
 def read_yaml_file(path: str | ProfilePath, what: str = "profile") -> Any:
     """Read a YAML file the way a profile is read (UTF-8, at most 1 MiB, no aliases, at most 32 levels).
 

@@ -13,12 +13,12 @@ import socket
 from collections.abc import Callable
 from urllib.parse import urlparse
 
-from tornadodrone.errors import BadInputError, ExitCode
+from tornadodrone.errors import ExitCode
 from tornadodrone.link.emulator import CrazyflieEmulator, Faults
 from tornadodrone.link.errors import FlightError
 from tornadodrone.link.mocap import MocapSource, MotionCaptureSource, SimMocap
 from tornadodrone.link.vrpn_feeder import VrpnPoseFeeder
-from tornadodrone.profiles import EnvConfig, FlightConfig, load_profile, resolve_scenarios, with_controller
+from tornadodrone.profiles import EnvConfig, FlightConfig, load_profile, resolve_one_scenario, with_controller
 
 DEFAULT_VRPN_PORT = 3883
 
@@ -30,10 +30,8 @@ class DryRun:
         if cfg.emulator is None:
             raise ValueError("DryRun needs flight.emulator")
         self.cfg = cfg
-        scenarios = resolve_scenarios(cfg.emulator.scenario)
-        if len(scenarios) != 1:
-            raise BadInputError(f"flight.emulator.scenario: one scenario, not {cfg.emulator.scenario!r}")
-        self.env: EnvConfig = with_controller(load_profile(scenarios[0]), cfg.controller, "flight.controller").env
+        scenario = resolve_one_scenario(cfg.emulator.scenario, "flight.emulator.scenario")
+        self.env: EnvConfig = with_controller(load_profile(scenario), cfg.controller, "flight.controller").env
         self.emulator: CrazyflieEmulator | None = None
 
     def _bind(self) -> CrazyflieEmulator:

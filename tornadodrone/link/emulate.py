@@ -17,9 +17,9 @@ from typing import Any, TextIO
 from tornadodrone.profiles import (
     EmulateConfig,
     EnvConfig,
-    ProfileError,
     load_profile,
     parse_profile,
+    resolve_one_scenario,
     resolve_scenarios,
     with_controller,
 )
@@ -40,8 +40,7 @@ def load_emulate_config(path: str | Path | None, overrides: dict[str, Any], vrpn
     if vrpn:
         data["vrpn"] = {**data.get("vrpn", {}), "enabled": True}
     cfg = parse_profile({"emulate": data}, source).emulate  # raises ProfileError naming the field
-    if len(resolve_scenarios(cfg.scenario)) != 1:  # raises ProfileError naming an unknown scenario
-        raise ProfileError(f"{source}: emulate.scenario: one scenario, not {cfg.scenario!r}")
+    resolve_one_scenario(cfg.scenario, f"{source}: emulate.scenario")
     return cfg
 
 
