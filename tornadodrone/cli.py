@@ -106,8 +106,8 @@ class _Commands(TyperGroup):
             return self._invoke(ctx)
         finally:
             release_folders()  # the command's output folders, for the next command in this process
-            for sig, handler in previous.items():  # unless a signal ended the command: then the exit is near,
-                if signal.getsignal(sig) is raise_interrupt:  # and a second one stays ignored until it
+            for sig, handler in previous.items():  # not after a signal ended the command: a second one stays
+                if signal.getsignal(sig) is raise_interrupt:  # ignored until the process exits, soon
                     signal.signal(sig, handler)
 
     def _invoke(self, ctx):  # noqa: ANN001, ANN202
@@ -352,8 +352,6 @@ def _check_flight(prof: Profile) -> None:
 
 def _same_file(a: Path, b: Path) -> bool:
     """Whether ``a`` and ``b`` name one file: one path, a symbolic or a hard link."""
-    if a.resolve() == b.resolve():
-        return True
     try:
         return a.samefile(b)
     except OSError:  # either missing: not the same file
@@ -419,8 +417,8 @@ def _load_scenarios(scenarios: list[str] | None, controller: str | None = None,
                     physics: str = "numpy") -> list[Profile]:  # fmt: skip
     """The profiles of every ``--scenario`` (default ``all``), each once, in the order given."""
     try:
-        paths = [p for name in (scenarios or ["all"]) for p in resolve_scenarios(name)]
-        profiles = [load_profile(p) for p in dict.fromkeys(paths)]
+        paths = list(dict.fromkeys(p for name in (scenarios or ["all"]) for p in resolve_scenarios(name)))
+        profiles = [load_profile(p) for p in paths]
         profiles = [with_controller(p, controller) for p in profiles] if controller is not None else profiles
     except ProfileError as exc:
         _fail(str(exc))
@@ -428,7 +426,7 @@ def _load_scenarios(scenarios: list[str] | None, controller: str | None = None,
     from tornadodrone.runfolder import scenario_name_problem
 
     names: dict[str, str] = {}
-    for prof, path in zip(profiles, dict.fromkeys(paths), strict=True):
+    for prof, path in zip(profiles, paths, strict=True):
         problem = scenario_name_problem(prof.name)
         if problem:  # before anything flies: its folder could not be written afterwards
             _fail(f"--scenario {path}: {problem}")
@@ -712,7 +710,7 @@ def calibrate(
     except (ValueError, yaml.YAMLError) as exc:
         _fail(f"--realism {realism}: {str(exc).splitlines()[-1] if str(exc) else exc}")
     out = out or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
-    if out.exists() and not out.is_dir():  # the rest of the folder's checks make it: after the flights are read
+    if out.exists() and not out.is_dir():  # at once; prepare_output_folder's other checks follow the flights'
         _fail(f"{out}: exists and is not a folder")
     with _status("reading the flights ..."):
         loaded = calib.load_flights(flights)  # a bad log is refused before an output folder exists

@@ -167,18 +167,20 @@ def _pack_value(type_id: int, value: float, formats: dict[int, str]) -> bytes:
     return struct.pack(fmt, min(hi, max(lo, v)))
 
 
-def _stored_value(name: str, value: object) -> float:
-    """A stored param's value from a state file: a finite number its type holds (ValueError naming it else)."""
+def _stored_param(name: str, value: object) -> tuple[int, float]:
+    """A stored param of a state file as (TOC index, value): a known param and a finite number its type holds
+    (KeyError, TypeError or ValueError naming it else)."""
+    index = toc.param_index(*name.split(".", 1))
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ValueError(f"stored param {name}: {value!r} is not a finite number")
-    param = toc.PARAM_TOC[toc.param_index(*name.split(".", 1))]
+    param = toc.PARAM_TOC[index]
     fmt = toc.PARAM_FORMATS[param.type_id]
     if fmt in ("<f", "<e"):
         if abs(value) > (3.4028234e38 if fmt == "<f" else 65504.0):
             raise ValueError(f"stored param {name}: {value!r} does not fit its {fmt[1]} type")
     elif value != int(value) or struct.unpack(fmt, _pack_value(param.type_id, value, toc.PARAM_FORMATS))[0] != value:
         raise ValueError(f"stored param {name}: {value!r} is not a whole number its type holds")
-    return float(value)
+    return index, float(value)
 
 
 def _grow_receive_buffer(sock: socket.socket) -> None:
@@ -452,19 +454,20 @@ class CrazyflieEmulator:
         bytes}}``) of ``state_path``; (None, {}, empty) without one; ValueError if unreadable."""
         path = self.state_path
         lighthouse: dict[str, dict[int, bytes]] = {"geo": {}, "calib": {}}
-        if path is not None and not path.parent.is_dir():  # else a store would be told it succeeded, and lost
+        if path is None:
+            return None, {}, lighthouse
+        if not path.parent.is_dir():  # else a store would be told it succeeded, and lost
             raise ValueError(f"{path}: its folder {path.parent} does not exist")
-        if path is not None and not os.access(path.parent, os.W_OK):
+        if not os.access(path.parent, os.W_OK):
             raise ValueError(f"{path}: its folder {path.parent} is not writable: nothing stored could be kept")
-        if path is None or not path.exists():
+        if not path.exists():
             return None, {}, lighthouse
         if not path.is_file():  # a pipe would block the read
             raise ValueError(f"{path}: not an emulator state file (not a regular file)")
         try:
             raw = jsonfile.loads(path.read_text())
             eeprom = bytearray.fromhex(raw["eeprom"])
-            stored = {toc.param_index(*name.split(".", 1)): _stored_value(name, v)
-                      for name, v in raw["stored_params"].items()}  # fmt: skip
+            stored = dict(_stored_param(name, v) for name, v in raw["stored_params"].items())
             for kind, size in (("geo", fm.LH_GEO_BYTES), ("calib", fm.LH_CALIB_BYTES)):
                 for bs, text in raw.get("lighthouse", {}).get(kind, {}).items():  # a state file may predate it
                     struct_bytes = bytes.fromhex(text)

@@ -56,7 +56,7 @@ def _save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     weights = {k: v.detach().contiguous().clone() for k, v in model.policy.state_dict().items()}
-    if not all(torch.isfinite(v).all() for v in weights.values() if v.is_floating_point()):
+    if not _finite(weights):
         shutil.rmtree(tmp, ignore_errors=True)  # the last good checkpoint stays
         raise CheckpointError(f"{folder}: not written: the network's weights are NaN or inf (training diverged)")
     save_file(weights, str(tmp / "weights.safetensors"))
@@ -141,9 +141,14 @@ def _read_replay(path: Path) -> dict[str, np.ndarray]:
     return replay
 
 
+def _finite(weights: dict[str, torch.Tensor]) -> bool:
+    """Whether every floating-point tensor of a state dict is free of NaN and inf."""
+    return all(bool(torch.isfinite(v).all()) for v in weights.values() if v.is_floating_point())
+
+
 def _read_weights(path: Path) -> dict[str, torch.Tensor]:
     weights = load_file(str(path))
-    if not all(torch.isfinite(v).all() for v in weights.values() if v.is_floating_point()):
+    if not _finite(weights):
         raise ValueError("a weight is NaN or inf")
     return weights
 

@@ -14,6 +14,7 @@ import pandas as pd
 
 from tornadodrone import runfolder
 from tornadodrone.errors import BadInputError
+from tornadodrone.profiles import MAX_TRAIN_STEPS
 from tornadodrone.runfolder import ScenarioFolder as ScenarioRun
 
 __all__ = ["EvalRun", "ReportError", "ScenarioRun", "TrainRun", "load_run"]
@@ -107,12 +108,10 @@ class TrainRun:
     evals: pd.DataFrame | None
 
 
-MAX_STEPS = 1e10  # tornado train's --steps bound
-
-
 def _read_csv(path: Path, columns: list[str]) -> pd.DataFrame:
     """A training log (``progress.csv``, ``evals.csv``) with ``columns`` numeric: ``steps`` whole, 0 to
-    :data:`MAX_STEPS`, the others finite or empty (no episode ended yet); raises :class:`ReportError`."""
+    :data:`~tornadodrone.profiles.MAX_TRAIN_STEPS`, the others finite or empty (no episode ended yet); raises
+    :class:`ReportError`."""
     runfolder.regular_file(path)
     try:
         df = pd.read_csv(path, keep_default_na=True)
@@ -127,8 +126,8 @@ def _read_csv(path: Path, columns: list[str]) -> pd.DataFrame:
     if problem:
         raise ReportError(f"{path}: {problem}")
     steps = df["steps"].to_numpy(float)
-    if not ((steps >= 0) & (steps <= MAX_STEPS) & (steps == np.round(steps))).all():  # NaN fails too
-        raise ReportError(f"{path}: steps must be whole numbers from 0 to {MAX_STEPS:.0e}")
+    if not ((steps >= 0) & (steps <= MAX_TRAIN_STEPS) & (steps == np.round(steps))).all():  # NaN fails too
+        raise ReportError(f"{path}: steps must be whole numbers from 0 to {MAX_TRAIN_STEPS:.0e}")
     return df
 
 
