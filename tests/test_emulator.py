@@ -736,6 +736,24 @@ def test_a_reboot_through_the_power_switch_unlocks_and_restores_the_power_on_sta
     c.close()
 
 
+def test_a_power_command_from_a_second_client_is_answered_beside_the_held_link(emu):
+    """The nRF answers whoever sends a power command: cflib's PowerSwitch opens its own link beside a program's
+    (bitcraze's lighthouse_mass_upload reboots each drone so, with its SyncCrazyflie still open)."""
+    holder, switch = Client(emu), Client(emu)
+    holder.send(crtp.LINKCTRL, crtp.LINK_ECHO, b"mine")
+    assert holder.expect(crtp.LINKCTRL, crtp.LINK_ECHO) == b"mine"
+    switch.send(crtp.LINKCTRL, crtp.LINK_BOOTLOADER, bytes([crtp.NRF_POWER, crtp.POWER_STM_OFF]))
+    assert switch.sock.recv(64) == bytes([crtp.NULL_HEADER])  # the nRF's answer, at once: not after the holder
+    assert not emu.powered and emu.peer == holder.sock.getsockname()
+    switch.send(crtp.LINKCTRL, crtp.LINK_BOOTLOADER, bytes([crtp.NRF_POWER, crtp.POWER_STM_ON]))
+    assert switch.sock.recv(64) == bytes([crtp.NULL_HEADER])
+    assert emu.wait_for(lambda e: e.powered and e.reboots == 1, 2)
+    switch.send(crtp.LINKCTRL, crtp.LINK_ECHO, b"theirs")  # anything else of the newcomer waits for the link
+    holder.send(crtp.LINKCTRL, crtp.LINK_ECHO, b"still mine")
+    assert holder.expect(crtp.LINKCTRL, crtp.LINK_ECHO) == b"still mine"
+    holder.close(), switch.close()
+
+
 def _bitfield(supervisor) -> int:
     """cflib's supervisor bitfield; cflib waits 0.2 s for it and reads no answer as 0, so ask until one comes."""
     for _ in range(10):

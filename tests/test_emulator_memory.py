@@ -217,7 +217,7 @@ def test_a_colour_led_deck_takes_its_colour_and_logs_its_temperature():
     with _emulator(decks=("bcFlow2", "bcColorLedBot")) as emu, _session(emu) as scf:
         param = scf.cf.param
         assert (param.get_value("deck.bcColorLedBot"), param.get_value("deck.bcColorLedTop")) == ("1", "0")
-        assert param.get_value("deckTest.bcColorLedBot") == str(toc.COLOR_LED_TESTS_PASSED)
+        assert param.get_value("deckTest.bcColorLedBot") == "0"  # a bit per failed self-test: none failed
         assert param.get_value("colorLedBot.brightCorr") == "1"  # the firmware's default: corrected
         thermal = LogConfig(name="ThermalStatus", period_in_ms=100)
         for name in ("colorLedBot.deckTemp", "colorLedBot.throttlePct"):

@@ -183,6 +183,12 @@ def _stored_param(name: str, value: object) -> tuple[int, float]:
     return index, float(value)
 
 
+def _is_power_command(pk: crtp.Packet) -> bool:
+    """A power command to the nRF: link-control port, bootloader channel, target ``NRF_POWER`` and a command."""
+    return pk.port == crtp.LINKCTRL and pk.channel == crtp.LINK_BOOTLOADER and len(pk.data) > 1 \
+        and pk.data[0] == crtp.NRF_POWER  # fmt: skip
+
+
 def _grow_receive_buffer(sock: socket.socket) -> None:
     """A receive buffer that holds cflib's 1000-echo link test; the kernel caps it at rmem_max unless forced."""
     for opt in (SO_RCVBUFFORCE, socket.SO_RCVBUF):
@@ -418,18 +424,17 @@ class CrazyflieEmulator:
         self.params = {i: p.default for i, p in enumerate(toc.PARAM_TOC)}
         for d in self.decks:
             self.params[toc.param_index("deck", d)] = 1
-            if d in toc.COLOR_LED_DECKS:
-                self.params[toc.param_index("deckTest", d)] = toc.COLOR_LED_TESTS_PASSED
         self.world.params = self._gains_at_power_on
         self.blocks: dict[int, _LogBlock] = {}
         for idx, value in self.stored.items():  # the firmware applies stored values at power-on
             self._set_param(idx, value)
         self._place_on_floor()
 
-    def _power(self, cmd: int, args: bytes) -> None:
+    def _power(self, cmd: int, args: bytes, reply_to: tuple[str, int] | None = None) -> None:
         """A power command to the nRF (cflib's ``PowerSwitch``): the STM powered down, booted or reset.
 
-        The nRF acknowledges each one (a null packet here, as cflib's link drivers wait for a packet).
+        The nRF acknowledges each one (a null packet here, as cflib's link drivers wait for a packet),
+        to ``reply_to`` when it is not the active client (default: the active client).
         A power-off of the whole platform powers the STM down; the emulated nRF stays up, so a later
         power-on boots it (a real one would need its button). A reset into the bootloader is not
         emulated: the firmware stays as it is.
@@ -446,7 +451,10 @@ class CrazyflieEmulator:
             self._print("SYS: rebooted")
         elif cmd == crtp.POWER_RESET:
             self._print("SYS: no bootloader emulated; the firmware keeps running")
-        self._send(crtp.LINKCTRL, crtp.LINK_BOOTLOADER, b"")
+        if reply_to is None or reply_to == self.peer:
+            self._send(crtp.LINKCTRL, crtp.LINK_BOOTLOADER, b"")
+        else:
+            self._send_to(bytes([crtp.header(crtp.LINKCTRL, crtp.LINK_BOOTLOADER)]), reply_to)
 
     # ------------------------------------------------------------------ persistent state
     def _load_state(self) -> tuple[bytearray | None, dict[int, float], dict[str, dict[int, bytes]]]:
@@ -605,6 +613,12 @@ class CrazyflieEmulator:
             if pk is None:
                 self.counters.garbage += 1
                 return
+            if self.peer != peer and _is_power_command(pk) and self.peer is not None:
+                # the nRF answers a power command from whoever sends it, beside a held link: over the radio any
+                # Crazyradio reaches it, and cflib's PowerSwitch opens a link of its own next to a program's
+                self.counters.packets += 1
+                self._power(pk.data[1], pk.data[2:], reply_to=peer)
+                return
             if self.peer != peer and not self._claim(peer):
                 self._wait_for_link(pk, peer)
                 return
@@ -679,7 +693,7 @@ class CrazyflieEmulator:
         port, ch, data = pk.port, pk.channel, pk.data
         if pk.null:
             return
-        if port == crtp.LINKCTRL and ch == crtp.LINK_BOOTLOADER and len(data) > 1 and data[0] == crtp.NRF_POWER:
+        if _is_power_command(pk):
             self._power(data[1], data[2:])  # the nRF's, answered with the STM powered down too
             return
         if not self.powered:

@@ -119,7 +119,6 @@ _VEL = "vxKp=25 vxKi=1 vxKd=0 vxKFF=0 vyKp=25 vyKi=1 vyKd=0 vyKFF=0 vzKp=25 vzKi
 DECKS = ("bcFlow2", "bcZRanger2", "bcLighthouse4", "bcLoco", "bcMultiranger", "bcLedRing", "bcAI", "bcActiveMarker",
          "bcColorLedBot", "bcColorLedTop")
 COLOR_LED_DECKS = ("bcColorLedBot", "bcColorLedTop")
-COLOR_LED_TESTS_PASSED = 0b111  # deckTest.bcColorLed*: protocol version, LED position, I2C address pin
 
 PARAM_TOC: list[ParamDef] = [
     ParamDef("commander", "enHighLevel", P_UINT8, 1),
@@ -149,6 +148,7 @@ PARAM_TOC: list[ParamDef] = [
     ParamDef("activeMarker", "poll", P_UINT8, 0),
     *[p for side in ("Bot", "Top") for p in (ParamDef(f"colorLed{side}", "wrgb8888", P_UINT32, 0),
                                              ParamDef(f"colorLed{side}", "brightCorr", P_UINT8, 1))],
+    # deckTest.bcColorLed*: a bit per failed self-test (protocol version, LED position, I2C address pin), 0 all passed
     *[ParamDef("deckTest", d, P_UINT8, 0, readonly=True) for d in COLOR_LED_DECKS],
     *_params("lighthouse", P_UINT8, "method=1 bsCalibReset=0 systemType=2"),  # lighthouse_core.c
     *_params("lighthouse", P_FLOAT, "sweepStd=0.0004 sweepStd2=0.001"),  # lighthouse_position_est.c
