@@ -286,6 +286,37 @@ def test_watchdog_holds_after_half_a_second_and_cuts_after_two(emu):
     c.close()
 
 
+@pytest.mark.slow
+def test_half_a_second_without_setpoints_levels_the_drone_out_and_it_coasts_on_at_its_height(emu):
+    """supervisor.c's WarningLevelOut: x and y uncontrolled, roll and pitch level, z as the last setpoint set it.
+    bitcraze's setpoint_mixing sends hover setpoints 2 s apart, so its drone coasts between them."""
+    c = Client(emu)
+    c.arm()
+
+    def hover(vx):
+        c.send(crtp.COMMANDER_GENERIC, 0, struct.pack("<B4f", crtp.SETPOINT_HOVER, vx, 0.0, 0.0, 0.5))
+
+    for _ in range(2000):  # climb and hold 0.5 m, then move at 0.4 m/s for 1.5 s, streaming at about 50 Hz
+        hover(0.0)
+        t = emu.now()
+        if emu.wait_for(lambda e: abs(e.world.pos[0, 2] - 0.5) < 0.03 and np.abs(e.world.vel[0]).max() < 0.05, 0.02):
+            break
+    t_start = emu.now()
+    while emu.now() < t_start + 1.5:
+        hover(0.4)
+        t = emu.now()
+        emu.wait_for(lambda e, t=t: e.now() > t + 0.02, 1)
+    assert emu.world.vel[0, 0] > 0.3
+    n = len(emu.events)
+    assert emu.wait_for(lambda e: any(w.startswith("CMDR: no setpoint") for _, w in list(e.events)[n:]), 2)
+    x_level = float(emu.world.pos[0, 0])
+    t = emu.now()
+    assert emu.wait_for(lambda e: e.now() > t + 1.0, 3)  # one more second, well before the 2 s cut
+    assert emu.motors and emu.world.pos[0, 0] - x_level > 0.25  # it coasted on (holding, it would stop at once)
+    assert abs(emu.world.pos[0, 2] - 0.5) < 0.1  # at the hover setpoint's height
+    c.close()
+
+
 def _supervisor_info(c):
     c.send(crtp.SUPERVISOR, crtp.SUP_CH_INFO, bytes([crtp.SUP_GET_STATE]))
     return struct.unpack("<H", c.expect(crtp.SUPERVISOR, crtp.SUP_CH_INFO, bytes([crtp.SUP_GET_STATE | 0x80]))[1:3])[0]

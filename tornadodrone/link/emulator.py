@@ -400,6 +400,7 @@ class CrazyflieEmulator:
         self.command_acc = np.zeros(3)
         self.command_z: float | None = None
         self.command_yawrate = 0.0
+        self.z_from_thrust = False  # levelled out of an attitude setpoint: its thrust still sets z
         # commander.c: a low-level setpoint (priority CRTP) outranks the high-level commander's (HIGHLEVEL)
         # until a notify-setpoint-stop relaxes the priority; the high-level commands meanwhile change nothing
         self.low_level_priority = False
@@ -1138,6 +1139,18 @@ class CrazyflieEmulator:
         self.command_z = sp.z_m
         self.command_yawrate = sp.yawrate_rad_s or 0.0
 
+    def _level_out(self) -> None:
+        """The supervisor's WarningLevelOut (supervisor.c ``supervisorOverrideSetpoint``): x and y uncontrolled
+        with roll and pitch level and no yaw rate, so the drone coasts on at its speed; z as the last setpoint
+        set it (a height held, a vertical speed kept, or a thrust)."""
+        if self.mode == "low":  # a position setpoint: its height stays the target
+            self.command_z, self.command_vel[2], self.command_acc[2] = float(self.target[2]), 0.0, 0.0
+        self.z_from_thrust = self.mode == "attitude"
+        self.mode = "level"
+        self.command_vel[:2] = self.world.vel[0, :2]
+        self.command_acc[:2] = 0.0
+        self.command_yawrate = 0.0
+
     def _hold_here(self, mode: str) -> None:
         self.mode = mode
         self.target = self.world.pos[0].copy()
@@ -1346,10 +1359,9 @@ class CrazyflieEmulator:
             if silent > CUT_AFTER_S:  # in flight the supervisor then locks the drone (free fall, locked)
                 self._lock("setpoint watchdog, 2 s without setpoints")
             elif silent > LEVEL_AFTER_S and self.mode != "level":
-                self._print("CMDR: no setpoint for 0.5 s, holding")
-                self._hold_here("level")
-                self.last_setpoint_s = now - silent
-            elif self.mode in ("velocity", "attitude"):
+                self._print("CMDR: no setpoint for 0.5 s, levelling out")
+                self._level_out()
+            elif self.mode in ("velocity", "attitude", "level"):
                 self._tick_velocity(dt)
 
     def _tick_high_level(self, now: float) -> None:
@@ -1384,6 +1396,10 @@ class CrazyflieEmulator:
         """Integrate the velocity (or attitude-implied acceleration) command into the position target."""
         if self.mode == "attitude":
             self.command_vel = np.clip(self.command_vel * (1 - 0.5 * dt) + self.command_acc * dt, -2.0, 2.0)
+        elif self.mode == "level":  # level attitude: no horizontal force but drag, and z as it was
+            self.command_vel[:2] *= 1 - 0.5 * dt
+            if self.z_from_thrust:
+                self.command_vel[2] = np.clip(self.command_vel[2] * (1 - 0.5 * dt) + self.command_acc[2] * dt, -2, 2)
         pos = self.world.pos[0]
         target = self.target + self.command_vel * dt
         # the target runs ahead of a drone that cannot keep up by at most this much (no wind-up)
