@@ -141,11 +141,38 @@ def test_deck_memory_lists_the_decks_with_a_memory_and_reads_them():
     with _emulator() as emu, _session(emu) as scf:
         (decks,) = _mems(scf, MemoryElement.TYPE_DECK_MEMORY)
         (found,) = _wait(decks.query_decks)
-        assert [m.name for m in found.values()] == [fm.DECK_MEMORY_NAMES["bcLighthouse4"]]
+        assert {k: m.name for k, m in found.items()} == {0: "bcLighthouse4"}
         (mem,) = found.values()
-        assert mem.is_started and mem.supports_read and not mem.supports_write
+        # lighthouse.c: read, write and upgrade (its FPGA bitstream), no reset commands
+        assert mem.is_started and mem.supports_read and mem.supports_write and mem.supports_fw_upgrade
+        assert not (mem.is_fw_upgrade_required or mem.is_bootloader_active or mem.supports_reset_to_bootloader)
         addr, data = _wait(lambda cb: mem.read(0, 10, cb))
         assert addr == 0 and bytes(data) == bytes(10)
+        mem.write_sync(0x100, b"bitstream")  # an upload, read back
+        addr, data = _wait(lambda cb: mem.read(0x100, 9, cb))
+        assert bytes(data) == b"bitstream"
+
+
+def test_the_ai_and_colour_led_decks_memories_are_the_firmwares_and_reset_to_their_bootloaders():
+    """aideck.c: two write-only memories, the ESP32's and the GAP8's; color_led_deck.c: one, with both resets."""
+    from cflib.crazyflie.mem import MemoryElement
+
+    with _emulator(decks=("bcAI", "bcColorLedBot")) as emu, _session(emu) as scf:
+        (decks,) = _mems(scf, MemoryElement.TYPE_DECK_MEMORY)
+        (found,) = _wait(decks.query_decks)
+        assert {k: m.name for k, m in found.items()} == {0: "bcAI:esp", 1: "bcAI:gap8", 2: "bcColorLedBot:col"}
+        esp, gap8, col = found[0], found[1], found[2]
+        for m in (esp, gap8):
+            assert m.supports_write and m.supports_fw_upgrade and not m.supports_read
+            assert m.supports_reset_to_bootloader and not m.supports_reset_to_fw
+        assert col.supports_read and col.supports_write
+        assert col.supports_reset_to_fw and col.supports_reset_to_bootloader
+        col.reset_to_bootloader()
+        (found,) = _wait(decks.query_decks)
+        assert found[2].is_bootloader_active and found[2].is_started and not found[0].is_bootloader_active
+        found[2].reset_to_fw()
+        (found,) = _wait(decks.query_decks)
+        assert not found[2].is_bootloader_active
 
 
 def _geometry(origin, valid=True):

@@ -13,7 +13,7 @@ bytes and answers reads and writes. Layouts (as cflib's ``cflib/crazyflie/mem`` 
 | LED ring timings | 0x17 | ``(time, rgb565, flags)`` quads, while the LED-ring deck is present |
 | lighthouse (with the lighthouse deck) | 0x14 | a 0x100 page per base station: geometry at 0, calibration at 0x1000 |
 | trajectories | 0x12 | 4096 bytes (crtp_commander_high_level.c) |
-| deck memory | 0x19 | version 3 info section (8 entries of 32 bytes), command section at 0x1000 |
+| deck memory | 0x19 | version 3 info section (8 entries of 32 bytes, two per deck), command section at 0x1000 |
 
 The EEPROM's radio configuration is the factory one (channel 80, 2 Mbit/s, address
 0xE7E7E7E7E7). Deck vids/pids are the ``.vid``/``.pid`` of the firmware's deck drivers (checked
@@ -63,9 +63,33 @@ DECK_IDS = {"bcFlow2": (0xBC, 0x0F), "bcZRanger2": (0xBC, 0x0E), "bcLighthouse4"
             "bcLoco": (0xBC, 0x06), "bcMultiranger": (0xBC, 0x0C), "bcLedRing": (0xBC, 0x01),
             "bcAI": (0xBC, 0x12), "bcActiveMarker": (0xBC, 0x11), "bcColorLedBot": (0xBC, 0x13),
             "bcColorLedTop": (0xBC, 0x14)}  # fmt: skip
-# decks whose drivers declare a deck memory (a firmware to read or upgrade): name shown to cflib
-DECK_MEMORY_NAMES = {"bcLighthouse4": "bcLighthouse4", "bcAI": "bcAI", "bcColorLedBot": "bcColorLedBot:col",
-                     "bcColorLedTop": "bcColorLedTop:col"}  # fmt: skip
+DECK_IMAGE_BYTES = 0x10000  # what a readable deck memory holds to read back: 64 KiB of zeros (ours)
+DECK_IMAGE_MAX_BYTES = 0x400000  # the most a firmware upload may write into one (ours: 4 MiB)
+
+
+@dataclass(frozen=True)
+class DeckMemDef:
+    """A deck driver's ``DeckMemDef_t`` (src/deck/interface/deck_memory.h), as the deck memory reports it."""
+
+    id: str | None  # shown after the driver's name and a colon
+    read: bool
+    write: bool = True
+    upgrade: bool = True
+    reset_to_fw: bool = False
+    reset_to_bootloader: bool = False
+
+
+# decks whose drivers declare a deck memory (a firmware to upgrade), primary then secondary:
+# lighthouse.c (the FPGA bitstream), aideck.c (the ESP32 and the GAP8, write-only), color_led_deck.c
+_COLOR_LED_MEM = (DeckMemDef("col", read=True, reset_to_fw=True, reset_to_bootloader=True),)
+DECK_MEMORY_DEFS: dict[str, tuple[DeckMemDef, ...]] = {
+    "bcLighthouse4": (DeckMemDef(None, read=True),),
+    "bcAI": (DeckMemDef("esp", read=False, reset_to_bootloader=True),
+             DeckMemDef("gap8", read=False, reset_to_bootloader=True)),
+    "bcColorLedBot": _COLOR_LED_MEM,
+    "bcColorLedTop": _COLOR_LED_MEM,
+}  # fmt: skip
+DECK_MEMORY_NAMES = {d: [f"{d}:{m.id}" if m.id else d for m in mems] for d, mems in DECK_MEMORY_DEFS.items()}
 
 
 @dataclass
@@ -97,20 +121,85 @@ class Memory:
 
 
 @dataclass
-class DeckMemory(Memory):
-    """The deck memory: an info section, a command section, and one read-only window per deck with memory."""
+class _DeckEntry:
+    """One deck memory of the info section: its definition, name, base address, image and boot state."""
 
-    windows: dict[int, int] = field(default_factory=dict)  # base address -> bytes readable there (zeros)
+    mem: DeckMemDef
+    name: str
+    base: int
+    image: bytearray = field(default_factory=lambda: bytearray(DECK_IMAGE_BYTES))
+    in_bootloader: bool = False
+
+
+@dataclass
+class DeckMemory(Memory):
+    """The deck memory (deck_memory.c, version 3): an info section of two entries per deck (its primary and
+    secondary memory), a command section at ``DECK_COMMAND_ADDRESS`` with ``0x20`` bytes per entry, and each
+    deck memory's window at its base address.
+
+    Slot ``k`` counts the decks that have a deck memory (the firmware counts every deck found; cflib reads
+    four decks' entries, and the emulator may carry more decks than a real stack). A readable memory reads
+    back what was written into it, zeros elsewhere; a write-only one (the AI deck's) fails a read. A
+    command's reset-to-bootloader bit puts a memory that supports it in its bootloader (bootloader active),
+    reset-to-firmware takes it back.
+    """
+
+    entries: dict[int, _DeckEntry] = field(default_factory=dict)  # info-section index -> entry
 
     def read(self, addr: int, n: int) -> bytes | None:
-        for base, length in self.windows.items():
-            if base <= addr and addr + n <= base + length:
-                return bytes(n)
-        return super().read(addr, n)
+        if 0 <= addr and addr + n <= DECK_REGION_BYTES:  # section 0: the info section, zeros past it
+            info = self._info()
+            return bytes(info[addr : addr + n]).ljust(n, b"\0")
+        entry = self._entry_at(addr, n)
+        if entry is None or not entry.mem.read:
+            return None
+        off = addr - entry.base
+        return bytes(entry.image[off : off + n]).ljust(n, b"\0") if off + n <= DECK_IMAGE_MAX_BYTES else None
 
     def write(self, addr: int, chunk: bytes) -> bool:
         cmd = DECK_COMMAND_ADDRESS
-        return cmd <= addr and addr + len(chunk) <= cmd + DECK_INFO_ENTRIES * 0x20 and super().write(addr, chunk)
+        if cmd <= addr and addr + len(chunk) <= cmd + DECK_INFO_ENTRIES * 0x20:
+            for k, value in enumerate(chunk):
+                self._command(addr + k - cmd, value)
+            return True
+        entry = self._entry_at(addr, len(chunk))
+        off = addr - entry.base if entry is not None else -1
+        if entry is None or not entry.mem.write or off + len(chunk) > DECK_IMAGE_MAX_BYTES:
+            return False
+        if off + len(chunk) > len(entry.image):
+            entry.image.extend(bytes(off + len(chunk) - len(entry.image)))
+        entry.image[off : off + len(chunk)] = chunk
+        return True
+
+    def _entry_at(self, addr: int, n: int) -> _DeckEntry | None:
+        return next((e for e in self.entries.values() if e.base <= addr and addr + n <= e.base + DECK_REGION_BYTES),
+                    None)  # fmt: skip
+
+    def _command(self, rel: int, value: int) -> None:
+        """One byte of the command section; byte 4 of an entry's 0x20 is its reset bits (bit 0 to firmware,
+        bit 1 to the bootloader), bytes 0-3 the new firmware's size (not needed here)."""
+        entry = self.entries.get(rel // 0x20)
+        if entry is None or rel % 0x20 != 4:
+            return
+        if value & 1 and entry.mem.reset_to_fw:
+            entry.in_bootloader = False
+        if value & 2 and entry.mem.reset_to_bootloader:
+            entry.in_bootloader = True
+
+    def _info(self) -> bytes:
+        info = bytearray(1 + DECK_INFO_ENTRIES * DECK_INFO_ENTRY_BYTES)
+        info[0] = DECK_INFO_VERSION
+        for k, e in self.entries.items():
+            m = e.mem
+            # valid, started (a deck in its bootloader too, as color_led_deck.c reports it), read, write, upgrade,
+            # (upgrade required: no), bootloader active
+            bits1 = 1 | 2 | m.read << 2 | m.write << 3 | m.upgrade << 4 | e.in_bootloader << 6
+            bits2 = m.reset_to_fw | m.reset_to_bootloader << 1
+            # no required hash or size: the emulated deck needs no particular firmware
+            entry = struct.pack("<BBLLL18s", bits1, bits2, 0, 0, e.base, e.name.encode())
+            start = 1 + k * DECK_INFO_ENTRY_BYTES
+            info[start : start + len(entry)] = entry
+        return bytes(info)
 
 
 @dataclass
@@ -204,20 +293,15 @@ def deckctrl_image(name: str, vid: int, pid: int, revision: str = "A") -> bytear
 
 
 def deck_memory(decks: tuple[str, ...]) -> DeckMemory:
-    """Info section (version 3) with an entry per present deck that has a deck memory."""
-    info = bytearray(1 + DECK_INFO_ENTRIES * DECK_INFO_ENTRY_BYTES)
-    info[0] = DECK_INFO_VERSION
-    windows = {}
-    for slot, deck in enumerate(d for d in decks if d in DECK_MEMORY_NAMES):
-        base = (slot + 1) * DECK_REGION_BYTES
-        valid_started_readable = 0b111
-        entry = struct.pack("<BBLLL18s", valid_started_readable, 0, 0, 0, base, DECK_MEMORY_NAMES[deck].encode())
-        start = 1 + slot * DECK_INFO_ENTRY_BYTES
-        info[start : start + len(entry)] = entry
-        windows[base] = 0x10000  # a 64 KiB firmware image of zeros to read back
-    data = info + bytearray(DECK_COMMAND_ADDRESS - len(info)) + bytearray(DECK_INFO_ENTRIES * 0x20)
-    return DeckMemory(MEM_TYPE_DECK, data, writable=True, size=DECK_REGION_BYTES * (1 + DECK_INFO_ENTRIES),
-                      windows=windows)  # fmt: skip
+    """The deck memory of the present decks that have one, laid out as deck_memory.c lays it out."""
+    entries = {}
+    for slot, deck in enumerate(d for d in decks if d in DECK_MEMORY_DEFS):
+        for sel, (mem, name) in enumerate(zip(DECK_MEMORY_DEFS[deck], DECK_MEMORY_NAMES[deck], strict=True)):
+            # the region deck_memory.c's read and write handlers map to this memory: 2 * deck + 1 + secondary (its
+            # info section reports deck + 1 + secondary, the same for the first deck, overlapping for later ones)
+            entries[2 * slot + sel] = _DeckEntry(mem, name, (2 * slot + 1 + sel) * DECK_REGION_BYTES)
+    return DeckMemory(MEM_TYPE_DECK, bytearray(), size=DECK_REGION_BYTES * (1 + DECK_INFO_ENTRIES),
+                      entries=entries)  # fmt: skip
 
 
 def memory_of(memories: list[Memory], type_id: int) -> Memory:
