@@ -118,7 +118,7 @@ def test_emulate_says_which_world_it_flies(args, world):
     try:
         ready: list[str] = []
         _ready(proc, ready)
-        assert world in ready[0]
+        assert world in ready[0] and ", seed 0," in ready[0]  # the profile's seed (the world's mixes in the port)
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=10)
     finally:
@@ -146,3 +146,11 @@ def test_emulate_keeps_serving_when_its_output_pipe_closes():
         assert "Broken pipe" not in err and "cannot listen" not in err and "Traceback" not in err
     finally:
         proc.kill()
+
+
+def test_emulators_on_different_ports_draw_different_noise_and_one_port_the_same():
+    """A swarm is one emulator per port and drone, all from one profile: each must fly its own noise."""
+    from tornadodrone.link.emulate import port_seed
+
+    seeds = {port_seed(0, port) for port in range(19850, 19860)}
+    assert len(seeds) == 10 and port_seed(0, 19850) == port_seed(0, 19850) != port_seed(1, 19850)

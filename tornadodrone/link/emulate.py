@@ -59,6 +59,15 @@ def emulator_env(cfg: EmulateConfig) -> EnvConfig:
     return env.model_copy(update={"pad": tile})
 
 
+def port_seed(seed: int, port: int) -> int:
+    """The world seed of an emulator serving ``port``: the profile's ``seed`` mixed with the port, so that
+    emulators on different ports (a swarm, each its own drone) draw different noise, and one seed and port
+    draw the same streams each time."""
+    import numpy as np
+
+    return int(np.random.SeedSequence([seed, port]).generate_state(1, np.uint64)[0])
+
+
 def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | None = None,
           state_path: Path | None = None) -> int:  # fmt: skip
     """Run the emulator until ``stop`` is set or SIGINT/SIGTERM; print the ready line and status lines.
@@ -91,7 +100,8 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
     def say(line: str) -> None:
         write(("\r\x1b[K" if tty else "") + line + "\n")
 
-    emu = CrazyflieEmulator(env, cfg.host, cfg.port, cfg.drone_start_m, cfg.seed,
+    seed = port_seed(cfg.seed, cfg.port)
+    emu = CrazyflieEmulator(env, cfg.host, cfg.port, cfg.drone_start_m, seed,
                             decks=cfg.decks, on_event=say, auto_arm=cfg.auto_arm, state_path=state_path,
                             arena_m=cfg.arena_m)  # fmt: skip
     if threading.current_thread() is threading.main_thread():
@@ -103,11 +113,12 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
             from tornadodrone.link.vrpn_feeder import VrpnPoseFeeder
 
             v = cfg.vrpn
-            feeder = VrpnPoseFeeder(emu, v.port, v.drone_body, v.pad_body, v.rate_hz, v.noise_m, None, False, cfg.seed)
+            feeder = VrpnPoseFeeder(emu, v.port, v.drone_body, v.pad_body, v.rate_hz, v.noise_m, None, False, seed)
             say(f"vrpn: {v.drone_body}@localhost:{v.port}, {v.pad_body}@localhost:{v.port}")
         world = f"scenario {cfg.scenario}" if cfg.pad else f"scenario {cfg.scenario} without its pad"
         decks = ", ".join(cfg.decks) or "none"
-        say(f"{READY_PREFIX}{emu.uri}  ({world}, controller {cfg.controller}, decks {decks}; Ctrl-C stops)")
+        say(f"{READY_PREFIX}{emu.uri}  ({world}, seed {cfg.seed}, controller {cfg.controller}, decks {decks}; "
+            f"Ctrl-C stops)")  # fmt: skip
         try:
             while not stop.wait(cfg.status_period_s):
                 line = emu.status_line()
