@@ -14,6 +14,7 @@ import power_switch
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from tornadodrone.link import crtp
 from tornadodrone.link import firmware_commander as fc
@@ -42,6 +43,12 @@ def _env(scenario="spl", tiny_pad=True):
 @pytest.fixture
 def emu():
     with CrazyflieEmulator(_env(), port=0, drone_start_m=START, trace=True) as e:
+        yield e
+
+
+@pytest.fixture
+def emu_room():
+    with CrazyflieEmulator(_env(), port=0, drone_start_m=START, room_m=(5.0, 5.0, 2.5)) as e:
         yield e
 
 
@@ -315,6 +322,34 @@ def test_half_a_second_without_setpoints_levels_the_drone_out_and_it_coasts_on_a
     assert emu.motors and emu.world.pos[0, 0] - x_level > 0.25  # it coasted on (holding, it would stop at once)
     assert abs(emu.world.pos[0, 2] - 0.5) < 0.1  # at the hover setpoint's height
     c.close()
+
+
+def test_the_multi_ranger_measures_the_room_walls_turned_with_the_drone_and_nothing_out_of_reach():
+    from tornadodrone.link.emulator import RANGER_NO_TARGET_MM, room_ranges_mm
+
+    level = np.array([0.0, 0.0, 0.0, 1.0])
+    room = (5.0, 5.0, 2.5)
+    front, back, left, right, up = room_ranges_mm(np.array([-0.8, 0.5, 1.0]), level, room)
+    assert np.allclose([front, back, left, right, up], [3300, 1700, 2000, 3000, 1500])
+    yawed = Rotation.from_euler("z", 90, degrees=True).as_quat()  # front now looks along +y
+    assert np.allclose(room_ranges_mm(np.array([0.0, 0.0, 1.0]), yawed, room)[:2], [2500, 2500])
+    far = room_ranges_mm(np.array([0.0, 0.0, 1.0]), level, (20.0, 20.0, 2.5))
+    assert list(far[:4]) == [RANGER_NO_TARGET_MM] * 4 and far[4] == 1500  # walls beyond the sensors' 4 m
+    assert (room_ranges_mm(np.zeros(3), level, None) == RANGER_NO_TARGET_MM).all()  # open space
+
+
+def test_cflibs_multiranger_reads_the_emulated_room(emu_room):
+    import cflib.crtp
+    from cflib.crazyflie import Crazyflie
+    from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
+    from cflib.utils.multiranger import Multiranger
+
+    cflib.crtp.init_drivers()
+    with SyncCrazyflie(emu_room.uri, cf=Crazyflie(rw_cache=None)) as scf, Multiranger(scf) as ranger:
+        assert emu_room.wait_for(lambda e: ranger.front is not None and ranger.up is not None, 5)
+        x0 = emu_room.drone_start_m[0]
+        assert ranger.front == pytest.approx(2.5 - x0, abs=0.01) and ranger.back == pytest.approx(2.5 + x0, abs=0.01)
+        assert ranger.left == pytest.approx(2.5, abs=0.01) and ranger.up == pytest.approx(2.5, abs=0.05)
 
 
 def _supervisor_info(c):

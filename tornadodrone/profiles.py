@@ -865,8 +865,20 @@ class EmulateConfig(StrictModel):
     arena_m: tuple[PositiveDistance, PositiveDistance, PositiveDistance] = Field(
         (10.0, 10.0, 5.0), description="setpoints beyond +-x, +-y [m] or above z [m] are clipped, with a console line"
     )
+    room_m: tuple[PositiveDistance, PositiveDistance, PositiveDistance] | None = Field(
+        (5.0, 5.0, 2.5),
+        description="a room round the origin, width x, depth y, height z [m], whose walls the multi-ranger deck "
+        "measures (seen, not felt); null: open space, nothing in reach",
+    )
     status_period_s: float = Field(1.0, gt=0, le=MAX_DURATION_S, description="how often the status line is printed")
     vrpn: EmulateVrpnConfig = EmulateVrpnConfig()
+
+    @model_validator(mode="after")
+    def _start_in_the_room(self) -> EmulateConfig:
+        (x, y), room = self.drone_start_m, self.room_m
+        if room is not None and not (abs(x) < room[0] / 2 and abs(y) < room[1] / 2):
+            raise ValueError(f"drone_start_m {list(self.drone_start_m)} must lie inside room_m {list(self.room_m)}")
+        return self
 
 
 class Profile(StrictModel):

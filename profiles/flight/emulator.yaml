@@ -17,5 +17,6 @@ emulate:
                                # lighthouse); --deck adds more
   auto_arm: true               # armed at power-on like a Crazyflie 2.x; false: arm through cflib
   arena_m: [10.0, 10.0, 5.0]   # setpoints beyond +-x, +-y or above z [m] are clipped, with a console line
+  room_m: [5.0, 5.0, 2.5]      # walls round the origin the multi-ranger deck measures (seen, not felt); null: none
   status_period_s: 1.0
   vrpn: {enabled: false, port: 3883, drone_body: cf, pad_body: pad, rate_hz: 100.0, noise_m: 0.001}

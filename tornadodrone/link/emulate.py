@@ -103,7 +103,7 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
     seed = port_seed(cfg.seed, cfg.port)
     emu = CrazyflieEmulator(env, cfg.host, cfg.port, cfg.drone_start_m, seed,
                             decks=cfg.decks, on_event=say, auto_arm=cfg.auto_arm, state_path=state_path,
-                            arena_m=cfg.arena_m)  # fmt: skip
+                            arena_m=cfg.arena_m, room_m=cfg.room_m)  # fmt: skip
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())

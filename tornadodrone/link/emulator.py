@@ -183,6 +183,32 @@ def _stored_param(name: str, value: object) -> tuple[int, float]:
     return index, float(value)
 
 
+RANGER_MAX_M = 4.0  # the VL53L1x's reach in long-distance mode (ST's datasheet)
+RANGER_NO_TARGET_MM = 32767  # what multiranger.c logs for a measurement its filter rejects (nothing in reach)
+# the multi-ranger's sensors along the body axes: front +x, back -x, left +y, right -y, up +z
+RANGER_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], dtype=float)
+
+
+def room_ranges_mm(pos_m: np.ndarray, quat_xyzw: np.ndarray, room_m: tuple[float, float, float] | None) -> np.ndarray:
+    """What the multi-ranger's five sensors read [mm] in a room: (5,) front, back, left, right, up.
+
+    ``room_m`` is (width x, depth y, height z) of a box centred on the origin above the floor; each
+    sensor's ray, turned with the drone, runs to the first wall, floor or ceiling. Beyond
+    ``RANGER_MAX_M``, or with no room, a sensor reads ``RANGER_NO_TARGET_MM``.
+    """
+    out = np.full(len(RANGER_AXES), float(RANGER_NO_TARGET_MM))
+    if room_m is None:
+        return out
+    lo = np.array([-room_m[0] / 2, -room_m[1] / 2, 0.0])
+    hi = np.array([room_m[0] / 2, room_m[1] / 2, room_m[2]])
+    p = np.clip(pos_m, lo, hi)  # a drone that flew through a wall sees it from there
+    rays = Rotation.from_quat(quat_xyzw).apply(RANGER_AXES)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(rays > 1e-9, (hi - p) / rays, np.where(rays < -1e-9, (lo - p) / rays, np.inf))
+    dist_m = t.min(axis=1)
+    return np.where(dist_m <= RANGER_MAX_M, dist_m * 1000.0, out)
+
+
 def _is_power_command(pk: crtp.Packet) -> bool:
     """A power command to the nRF: link-control port, bootloader channel, target ``NRF_POWER`` and a command."""
     return pk.port == crtp.LINKCTRL and pk.channel == crtp.LINK_BOOTLOADER and len(pk.data) > 1 \
@@ -249,6 +275,8 @@ class CrazyflieEmulator:
             ``CONFIG_MOTORS_REQUIRE_ARMING`` (src/modules/src/supervisor.c, Kconfig); an arming
             request, a disarm or an emergency stop still count.
         arena_m: setpoints beyond +-x, +-y [m] or above z [m] are clipped there, with a console line.
+        room_m: a room (width x, depth y, height z [m], centred on the origin) whose walls the multi-ranger
+            deck measures (:func:`room_ranges_mm`); seen, not felt: the drone flies through them. None: open space.
         state_path: a JSON file holding what the firmware keeps in its EEPROM (the EEPROM image,
             the persistent params and the lighthouse geometry and calibration stored): read at
             start if it exists, rewritten on every change, so a restarted emulator comes back as
@@ -269,6 +297,7 @@ class CrazyflieEmulator:
         auto_arm: bool = True,
         state_path: str | Path | None = None,
         arena_m: tuple[float, float, float] = (10.0, 10.0, 5.0),
+        room_m: tuple[float, float, float] | None = None,
     ) -> None:
         unknown = [d for d in decks if d not in toc.DECKS]
         if unknown:
@@ -277,6 +306,7 @@ class CrazyflieEmulator:
         self.env = env.model_copy(update={"policy_hz": EMULATOR_HZ})
         self.addr = (host, port)
         self.arena_m = np.array(arena_m, dtype=float)
+        self.room_m = room_m
         self._clip_said_s = -math.inf
         self.faults = faults or Faults()
         self.on_event = on_event
@@ -797,7 +827,7 @@ class CrazyflieEmulator:
             "supervisor": [sup],
             "sys": [int(self.armed), int(self.is_flying()), 0],
             "locSrv": list(self.extpose) if self.extpose else [0.0] * 7,
-            "range": [max(0.0, pos[2]) * 1000, *[8000.0] * 5],  # nothing in reach: cflib's Multiranger reads None
+            "range": [max(0.0, pos[2]) * 1000, *room_ranges_mm(w.pos[0], w.quat[0], self.room_m)],
             "controller": [thrust, rpy[0], -rpy[1], rpy[2], rpy[0], -rpy[1], rpy[2], *gyro],
             "activeMarker": [0, int("bcActiveMarker" in self.decks)],
             # no base station in sight: nothing received, so nothing to the estimator
