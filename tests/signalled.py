@@ -10,9 +10,11 @@ from pathlib import Path
 
 
 def default_sigint() -> None:
-    """In the child before it starts: Ctrl-C's default, which a shell's background job (a CI runner's
-    ``make test &``) inherits as ignored, so that the command under test installs its own handler."""
+    """In the child before it starts: Ctrl-C's and the hang-up's defaults, which a shell's background job (a CI
+    runner's ``make test &``, ``nohup``) inherits as ignored, so that the command under test installs its own
+    handlers."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
 
 def signal_on_line(args: list[str], cwd: Path, ready: Callable[[str], bool], sig: int,

@@ -172,6 +172,60 @@ def test_mocap_dropout_holds_then_lands(actor, tmp_path):
     assert events(log)[-1] == "landed, motors off"
 
 
+def test_an_event_echo_that_fails_in_the_air_changes_nothing_of_the_flight(actor, tmp_path):
+    """`tornado fly | head -3`: the reader leaves while the drone flies; the echo stops, the flight lands on."""
+    seen = []
+
+    def echo(t_s, what):
+        seen.append(what)
+        if what == "agent takes over":
+            raise BrokenPipeError(32, "Broken pipe")
+
+    log = fly_profile(profile(), actor, tmp_path, on_event=echo)
+    assert log.exit_code is ExitCode.OK, log.events
+    assert seen[-1] == "agent takes over" and events(log)[-1].startswith("motors stopped")  # echoed no further
+
+
+def test_a_failure_of_ours_in_the_air_lands_before_it_propagates(actor, tmp_path, monkeypatch):
+    from tornadodrone.link import flight
+
+    calls = []
+    real = flight.Flight._agent_step
+
+    def failing(self, *args):
+        calls.append(1)
+        if len(calls) == 10:
+            raise RuntimeError("a bug in the loop")
+        return real(self, *args)
+
+    monkeypatch.setattr(flight.Flight, "_agent_step", failing)
+    with pytest.raises(RuntimeError, match="a bug in the loop"):
+        fly_profile(profile(), actor, tmp_path)
+    whats = [w for _, w in summary(tmp_path)["events"]]  # the run folder is written on this path too
+    assert whats[-2].startswith("land: internal error (RuntimeError: a bug in the loop)")
+    assert whats[-1] == "landed, motors off"
+
+
+def test_an_out_folder_another_flight_writes_or_with_a_flight_file_is_refused_before_take_off(tmp_path):
+    import fcntl
+
+    from tornadodrone.link.flight_log import check_writable
+    from tornadodrone.outdir import LOCK
+
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    with open(busy / LOCK, "w") as held:  # another tornado command holds it
+        fcntl.flock(held, fcntl.LOCK_EX)
+        with pytest.raises(BadInputError, match="another tornado command"):
+            check_writable(busy)
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "flight").write_text("my notes")
+    with pytest.raises(BadInputError, match="notes/flight is in the way of the flight log"):
+        check_writable(notes)
+    assert (notes / "flight").read_text() == "my notes"
+
+
 def test_geofence_breach_lands(actor, tmp_path):
     # the drone takes off at x = -0.8 m inside the fence; the pad (within 0.5 m of the origin) is outside it
     log = fly_profile(profile(flight={"arena_max_m": (-0.7, 2.5, 2.5)}), actor, tmp_path)
@@ -350,14 +404,17 @@ class FlyProcess:
         return code, self.proc.stderr.read()
 
 
-def test_sigterm_lands_and_flushes_the_log(tmp_path):
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP", "SIGTSTP"])
+def test_sigterm_lands_and_flushes_the_log(tmp_path, sig):
+    """SIGTERM, a hang-up (the ssh session gone) and Ctrl-Z (a stopped process would stop the setpoints, and
+    the firmware would cut the motors in the air) each land the drone and keep its log."""
     fly = FlyProcess(tmp_path)
     fly.wait_for("agent takes over")  # airborne, signal handlers installed
-    fly.signal(signal.SIGTERM)
+    fly.signal(getattr(signal, sig))
     code, err = fly.finish()
     assert code == ExitCode.INTERRUPTED, err[-2000:]
     s = summary(fly.out)
-    assert s["reason"] == "signal SIGTERM" and s["events"][-1][1] == "landed, motors off"
+    assert s["reason"] == f"signal {sig}" and s["events"][-1][1] == "landed, motors off"
 
 
 def test_second_signal_is_an_emergency_stop(tmp_path):

@@ -862,9 +862,10 @@ def test_emulate_on_port_0_listens_on_a_free_port_and_sigterm_is_exit_0(tmp_path
     assert proc.returncode == 0 and "Traceback" not in out + err, (proc.returncode, err)
 
 
-@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT", "SIGHUP"])
 def test_a_signalled_baseline_keeps_the_scenarios_that_finished_as_a_run(tmp_path, sig):
-    """SIGTERM ends a command as Ctrl-C does: one line, exit 130, and what finished is a run a report reads."""
+    """SIGTERM and a hang-up (the ssh session gone) end a command as Ctrl-C does: one line, exit 130, and what
+    finished is a run a report reads."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     args = ["baseline", "--scenario", "table", "--episodes", "100", "--seed", "1", "--out", "bl"]
     code, rest, errors = signal_on_line(args, tmp_path, lambda line: line.startswith("LMPL:"),  # SPL's folder written

@@ -175,13 +175,16 @@ def _tolerant_output() -> None:
 
 
 def _sigterm_as_ctrl_c() -> dict:
-    """SIGTERM ends a command as Ctrl-C does: its ``finally`` blocks flush and release what it holds, one line,
-    exit 130 (a flight lands; the emulator stops, exit 0: each installs its own); after the first, either signal
-    is ignored (:func:`raise_interrupt`). Returns ``{signal: handler it replaced}``, empty where it left the
-    signals alone (not the main thread, or handlers of someone else's already set)."""
+    """SIGTERM and SIGHUP end a command as Ctrl-C does: its ``finally`` blocks flush and release what it
+    holds, one line, exit 130 (a flight lands; the emulator stops, exit 0: each installs its own); after the
+    first, every such signal is ignored (:func:`raise_interrupt`). Returns ``{signal: handler it replaced}``,
+    empty where it left the signals alone (not the main thread, or handlers of someone else's already set:
+    under ``nohup`` SIGHUP stays ignored)."""
     if threading.current_thread() is not threading.main_thread():
         return {}
     defaults = {signal.SIGTERM: signal.SIG_DFL, signal.SIGINT: signal.default_int_handler}
+    if hasattr(signal, "SIGHUP"):  # the terminal or ssh session gone: left at its default it kills, losing run.json
+        defaults[signal.SIGHUP] = signal.SIG_DFL
     return {sig: signal.signal(sig, raise_interrupt) for sig, default in defaults.items()
             if signal.getsignal(sig) == default}  # fmt: skip
 

@@ -57,14 +57,17 @@ class Interrupted(TornadoError):
     exit_code = ExitCode.INTERRUPTED
 
 
+INTERRUPT_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
 def raise_interrupt(signum: int, frame: object) -> None:
     """A signal handler that ends the command as Ctrl-C does (a ``KeyboardInterrupt``: ``finally`` blocks run).
 
-    One signal ends the command: from the first on, SIGINT and SIGTERM are ignored while it winds down, so a
+    One signal ends the command: from the first on, SIGINT, SIGTERM and SIGHUP are ignored while it winds down, so a
     second one (an impatient Ctrl-C, a supervisor's repeated SIGTERM) cannot cut short the writing of what
     finished, nor kill the process with 143 after its handler is gone.
     """
-    for sig in (signal.SIGINT, signal.SIGTERM):  # a no-op, not SIG_IGN: a signal already pending would then
+    for sig in INTERRUPT_SIGNALS:  # a no-op, not SIG_IGN: a signal already pending would then
         signal.signal(sig, _ignore_signal)  # print CPython's "ignored due to race condition" traceback
     raise KeyboardInterrupt
 

@@ -322,9 +322,15 @@ class Flight:
         return self.log.end("timeout", reason, code)
 
 
+LANDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGTSTP")
+                        if hasattr(signal, name))  # fmt: skip
+
+
 @contextlib.contextmanager
 def _signals_land(flight: Flight) -> Iterator[None]:
-    """Ctrl-C / SIGTERM: land; a second one: emergency stop. Main thread only (Python's rule)."""
+    """Ctrl-C, SIGTERM, a hang-up (the terminal or ssh session gone) or Ctrl-Z: land; a second one:
+    emergency stop. Ctrl-Z lands rather than suspends: a stopped process stops the setpoints, and the
+    firmware then cuts the motors in the air. Main thread only (Python's rule)."""
 
     def on_signal(signum, _frame) -> None:
         if flight.stop_requested:  # the second one: no more landing, cut the motors
@@ -333,7 +339,7 @@ def _signals_land(flight: Flight) -> Iterator[None]:
 
     handlers = {}
     if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in LANDING_SIGNALS:
             handlers[sig] = signal.signal(sig, on_signal)
     try:
         yield
@@ -358,7 +364,12 @@ def fly(cfg: FlightConfig, pilot: FlightPilot, link: Link, make_mocap: Callable[
                 raise FlightError(str(exc), ExitCode.MOCAP_LOST) from None
             link.connect(cfg.safety.connect_timeout_s)
             flight.preflight()
-            return flight.run()
+            try:
+                return flight.run()
+            except Exception as exc:  # ours, not the drone's: land before it propagates (closing the link cuts)
+                with contextlib.suppress(Exception):
+                    flight._land(ExitCode.FLIGHT_ENDED, f"internal error ({type(exc).__name__}: {exc})")
+                raise
         finally:
             try:
                 link.close()

@@ -23,7 +23,7 @@ from tornadodrone import runfolder
 from tornadodrone.calibration.flightlog import log_frame
 from tornadodrone.errors import BadInputError, ExitCode
 from tornadodrone.evaluation import metrics
-from tornadodrone.outdir import is_run_entry
+from tornadodrone.outdir import is_run_entry, lock_folder
 from tornadodrone.profiles import Profile
 
 
@@ -43,9 +43,14 @@ class FlightLog:
     on_event: Callable[[float, str], None] | None = None  # told of every event as it happens
 
     def event(self, t_s: float, what: str) -> None:
+        """Record an event and tell ``on_event``; an ``on_event`` that fails (a closed or full stdout) is
+        dropped, never raised: in the air, an exception out of the loop would stop the setpoints."""
         self.events.append((round(t_s, 4), what))
         if self.on_event is not None:
-            self.on_event(t_s, what)
+            try:
+                self.on_event(t_s, what)
+            except Exception:  # noqa: BLE001 - the log keeps the event; only its echo is lost
+                self.on_event = None
 
     def end(self, outcome: str, reason: str, exit_code: ExitCode) -> ExitCode:
         """Record how the flight ended; returns ``exit_code``."""
@@ -70,6 +75,9 @@ class FlightLog:
         return {"median": float(np.median(dev)), "p99": float(np.percentile(dev, 99))}
 
 
+FLIGHT_ENTRIES = ("flight", "run.json")  # what write_flight_run writes into the folder
+
+
 def check_writable(folder: Path) -> None:
     """Create ``folder`` and write a file in it, before anything connects.
 
@@ -82,7 +90,12 @@ def check_writable(folder: Path) -> None:
     try:
         if folder.is_dir() and any(is_run_entry(e) for e in folder.iterdir()):  # never overwrite another run
             raise BadInputError(f"--out {folder}: already holds a run folder (choose another --out)")
+        for name in FLIGHT_ENTRIES:  # found after the landing, the flight's log would be lost
+            if (folder / name).exists() or (folder / name).is_symlink():
+                raise BadInputError(f"--out {folder}: {folder / name} is in the way of the flight log "
+                                    "(choose another --out)")  # fmt: skip
         folder.mkdir(parents=True, exist_ok=True)
+        lock_folder(folder)  # a second flight into this folder is refused, not mixed into this one's
         probe.write_text("ok")
         probe.unlink()
     except OSError as exc:
