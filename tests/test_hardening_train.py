@@ -286,3 +286,25 @@ def test_report_refuses_a_bad_training_profile_before_writing_anything(run, tmp_
     line = error_line(invoke("report", run, "--out", tmp_path / "rep"))
     assert str(run / "profile.yaml") in line and "bogus_field" in line
     assert not (tmp_path / "rep").exists()
+
+
+def test_a_full_disk_while_saving_an_actor_names_the_file_and_keeps_the_old_one(tmp_path, monkeypatch):
+    """safetensors raises its own error, naming no file, when a write fails (No space left on device)."""
+    import safetensors
+
+    from tornadodrone.policy import BUNDLED_POLICY, MlpActor
+    from tornadodrone.policy import actor as actor_module
+
+    good = tmp_path / "agent.safetensors"
+    good.write_bytes(BUNDLED_POLICY.read_bytes())
+    actor = MlpActor.load(good)
+
+    def full_disk(tensors, path, metadata=None):
+        Path(path).write_bytes(b"cut")  # a part written, then the disk is full
+        raise safetensors.SafetensorError("Error while serializing: I/O error: No space left on device (os error 28)")
+
+    monkeypatch.setattr(actor_module, "save_file", full_disk)
+    with pytest.raises(OSError) as exc:
+        actor.save(good)
+    assert exc.value.errno == 28 and exc.value.filename == str(good)
+    assert good.read_bytes() == BUNDLED_POLICY.read_bytes() and [p.name for p in tmp_path.iterdir()] == [good.name]

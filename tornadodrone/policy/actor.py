@@ -10,8 +10,12 @@ reads (and requires) what the actor was trained with.
 
 from __future__ import annotations
 
+import errno
+import os
 import re
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from safetensors.numpy import load, save_file
@@ -26,6 +30,26 @@ FORMAT = "tornadodrone-actor/1"
 class PolicyError(BadInputError):
     """A policy file that cannot be used; the message is one line naming the file."""
 
+
+
+def write_safetensors(save: Callable[..., None], tensors: dict, path: Path, **kwargs: Any) -> None:
+    """``save(tensors, path, **kwargs)`` (safetensors' numpy or torch ``save_file``) atomically: into a
+    temporary file renamed over ``path``, so that a full disk never leaves a cut file where a good one was.
+
+    Raises:
+        OSError: naming ``path`` (safetensors raises its own error, naming no file, for a failed write).
+    """
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        save(tensors, str(tmp), **kwargs)
+        os.replace(tmp, path)
+    except Exception as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) or type(exc).__name__ == "SafetensorError":
+            found = re.search(r"os error (\d+)", str(exc))
+            code = int(found.group(1)) if found else errno.EIO
+            raise OSError(code, os.strerror(code), str(path)) from None
+        raise
 
 class MlpActor:
     """``act(obs (n, obs_dim)) -> action (n, act_dim)`` in [-1, 1]; one observation works too."""
@@ -63,7 +87,7 @@ class MlpActor:
         for k, (wt, b) in enumerate(self.weights):
             tensors[f"layer{k}.weight"] = np.ascontiguousarray(wt.T)
             tensors[f"layer{k}.bias"] = b
-        save_file(tensors, str(path), metadata={**self.meta, "format": FORMAT})
+        write_safetensors(save_file, tensors, Path(path), metadata={**self.meta, "format": FORMAT})
 
     @classmethod
     def load(cls, path: str | Path) -> MlpActor:

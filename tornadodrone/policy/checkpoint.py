@@ -26,6 +26,7 @@ from stable_baselines3 import TD3
 
 from tornadodrone import jsonfile
 from tornadodrone.errors import BadInputError, why_not_a_file, writing
+from tornadodrone.policy.actor import write_safetensors
 
 _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 _OPTIMIZERS = ("actor", "critic")
@@ -59,10 +60,10 @@ def _save_checkpoint(model: TD3, folder: Path, state: dict) -> None:
     if not _finite(weights):
         shutil.rmtree(tmp, ignore_errors=True)  # the last good checkpoint stays
         raise CheckpointError(f"{folder}: not written: the network's weights are NaN or inf (training diverged)")
-    save_file(weights, str(tmp / "weights.safetensors"))
+    write_safetensors(save_file, weights, tmp / "weights.safetensors")
     tensors, meta = _flatten_optimizers({"actor": model.actor.optimizer.state_dict(),
                                          "critic": model.critic.optimizer.state_dict()})  # fmt: skip
-    save_file(tensors, str(tmp / "optim.safetensors"), metadata=meta)
+    write_safetensors(save_file, tensors, tmp / "optim.safetensors", metadata=meta)
     buf = model.replay_buffer
     size = buf.buffer_size if buf.full else buf.pos
     np.savez(tmp / "replay.npz", pos=buf.pos, full=buf.full, **{f: getattr(buf, f)[:size] for f in _BUFFER_FIELDS})

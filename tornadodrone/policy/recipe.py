@@ -17,6 +17,7 @@ and :func:`chosen_seed` says which to bundle.
 
 from __future__ import annotations
 
+import os
 import platform
 import shutil
 import textwrap
@@ -81,6 +82,20 @@ def results_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _copy_atomically(src: Path, dest: Path) -> None:
+    """Copy ``src`` over ``dest`` through a temporary file: a full disk leaves ``dest`` as it was, and the
+    error names ``dest``, the file that could not be written."""
+    tmp = dest.with_name(f".{dest.name}.tmp")
+    try:
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, dest)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if exc.filename == str(src):
+            raise
+        raise OSError(exc.errno, exc.strerror, str(dest)) from None
+
+
 def finish_run(
     run_dir: Path,
     episodes: int | None = None,
@@ -95,7 +110,7 @@ def finish_run(
     run_dir = Path(run_dir)
     if episodes is None:
         episodes = load_profile(run_dir / "profile.yaml").train.final_eval_episodes
-    shutil.copyfile(run_dir / "final.safetensors", run_dir / "agent.safetensors")
+    _copy_atomically(run_dir / "final.safetensors", run_dir / "agent.safetensors")
     evaluation = run_dir / "evaluation"
     if evaluation.exists():  # a resumed run's earlier evaluation is of an earlier actor
         shutil.rmtree(evaluation)
