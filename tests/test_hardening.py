@@ -556,6 +556,47 @@ def test_a_file_size_limit_names_the_file_it_stopped(tmp_path):
     assert str(tmp_path / "ev") in lines[0] and "File too large" in lines[0]
 
 
+def test_a_resolved_profile_that_cannot_be_written_whole_is_not_written_at_all(tmp_path):
+    """A cut profile.yaml would still read as a valid profile, a different one: a full disk leaves none."""
+    import subprocess
+    import sys
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048))  # the resolved profile is several kB
+
+    res = subprocess.run([sys.executable, "-m", "tornadodrone.cli", "check", "default", "--resolved", "res.yaml"],
+                         cwd=tmp_path, capture_output=True, text=True, preexec_fn=limit, timeout=300,
+                         check=False)  # fmt: skip
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 74 and len(lines) == 1, res.stderr[-2000:]
+    assert "res.yaml: File too large" in lines[0]
+    assert list(tmp_path.iterdir()) == []  # neither the cut file nor its temporary
+
+
+def test_a_later_scenario_that_fails_leaves_the_finished_ones_a_run(tmp_path, monkeypatch):
+    """A full disk (or any failure) in the second scenario: the first, finished, stays a run that report reads."""
+    import errno
+    import json
+
+    from tornadodrone.evaluation import suite
+
+    real = suite.run_scenario
+
+    def second_fails(prof, *args, **kwargs):
+        if prof.name == "LMPL":
+            raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "ev" / "lmpl" / "traces.npz"))
+        return real(prof, *args, **kwargs)
+
+    monkeypatch.setattr(suite, "run_scenario", second_fails)
+    res = invoke("baseline", "--scenario", "spl", "--scenario", "lmpl", "--episodes", "2", "--out", tmp_path / "ev")
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+    assert res.exit_code == 74 and len(lines) == 1 and "traces.npz: No space left on device" in lines[0], res.output
+    assert "Traceback" not in res.output
+    meta = json.loads((tmp_path / "ev" / "run.json").read_text())
+    assert meta["scenarios"] == ["SPL"] and meta["interrupted"]["scenarios_not_run"] == ["LMPL"]
+    assert "No space left on device" in meta["interrupted"]["error"]
+
+
 def test_an_evaluation_whose_traces_cannot_fit_is_refused_before_it_starts(tmp_path):
     from tornadodrone.evaluation.runner import TRACE_BYTES_PER_STEP, machine_memory_bytes
 

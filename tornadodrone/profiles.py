@@ -10,7 +10,9 @@ Units are SI and in the field names; angles in profiles are degrees (``_deg``), 
 
 from __future__ import annotations
 
+import errno
 import math
+import os
 import re
 from importlib import resources
 from importlib.resources.abc import Traversable
@@ -1205,11 +1207,26 @@ def with_controller(profile: Profile, controller: str, source: str = "--controll
     return parse_profile(data, f"{source} {controller}")
 
 
+FULL_DISK_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)  # the output failed, not the input
+
+
 def dump_profile(profile: Profile, path: str | Path) -> None:
-    """Write the resolved profile (every default filled in) as YAML; an unwritable path is a BadInputError."""
+    """Write the resolved profile (every default filled in) as YAML, through a temporary file renamed over
+    ``path``, so that a full disk never leaves a cut profile that still reads as a valid, different one.
+
+    Raises:
+        BadInputError: an unwritable path (exit 2).
+        OSError: naming ``path``, for a full disk or a file-size limit (the CLI's exit 74).
+    """
     text = yaml.safe_dump(profile.model_dump(mode="json"), sort_keys=False)
     refuse_special_file(path)
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        Path(path).write_text(text)
+        tmp.write_text(text)
+        os.replace(tmp, path)
     except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if exc.errno in FULL_DISK_ERRNOS:
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise BadInputError(f"{path}: cannot write the profile ({exc.strerror or exc})") from None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import platform
 import time
 from collections.abc import Callable
@@ -52,6 +53,13 @@ def run_suite(
             raise Interrupted(f"interrupted before the first scenario finished; {out_dir} holds no run") from None
         cut, not_run = True, [p.name for p in profiles[len(results):]]
         extra = {**(extra or {}), "interrupted": {"scenarios_not_run": not_run}}
+    except Exception as exc:  # a later scenario failed (a full disk, a bad world): the finished ones stay a run
+        if results:
+            not_run = [p.name for p in profiles[len(results):]]
+            cut_extra = {**(extra or {}), "interrupted": {"scenarios_not_run": not_run, "error": str(exc)}}
+            with contextlib.suppress(Exception):  # best effort: the disk that failed may refuse this too
+                runfolder.write_run(out_dir, run_meta(kind, results, time.perf_counter() - t0, cut_extra))
+        raise
     runfolder.write_run(out_dir, run_meta(kind, results, time.perf_counter() - t0, extra))
     if cut:
         raise Interrupted(f"interrupted: {out_dir} holds the {len(results)} of {len(profiles)} scenarios that "
