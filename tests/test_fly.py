@@ -152,6 +152,10 @@ def test_unreachable_crazyflie_fails_at_the_connect_deadline(actor, tmp_path):
     assert exc.value.exit_code is ExitCode.CONNECT
     assert "no Crazyflie answered within 1.5 s" in str(exc.value) and "\n" not in str(exc.value)
     assert summary(tmp_path)["exit_code"] == ExitCode.CONNECT  # the log is written on this path too
+    from tornadodrone.report.build import build_report
+
+    report = build_report([tmp_path], tmp_path.parent / f"{tmp_path.name}-report")  # a run with no traced step
+    assert "FLIGHT: no animation, its episode has no traced steps" in report.read_text()
 
 
 def test_low_battery_refuses_to_fly(actor, tmp_path):

@@ -731,3 +731,20 @@ def test_train_refuses_a_flight_profile_that_would_train_on_defaults(tmp_path):
     line = error_line(invoke("train", "--profile", ROOT / "profiles" / "flight" / "dry-run.yaml",
                              "--out", tmp_path / "t"))  # fmt: skip
     assert "dry-run.yaml: a flight profile" in line and not (tmp_path / "t").exists()
+
+
+@pytest.mark.parametrize("text, needle", [("base: calibrated\nbogus: 1\n", "bogus: unknown field"),
+                                          ("mocap_noise_m: -1\n", "mocap_noise_m: Input should be greater")])
+def test_a_bad_calibrate_realism_names_its_field(tmp_path, text, needle):
+    realism = tmp_path / "re.yaml"
+    realism.write_text(text)
+    flight = ROOT / "tests" / "data" / "nanobench" / "B2_circle_slow_rep1.csv.gz"
+    line = error_line(invoke("calibrate", flight, "--realism", realism, "--out", tmp_path / "c"))
+    assert f"--realism {realism}: {needle}" in line and "pydantic" not in line
+
+
+@pytest.mark.parametrize("args, needle", [(("--port", "65536"), "--port must be in [0, 65535]"),
+                                          (("--controller", "foo"), "--controller foo: not an onboard controller")])
+def test_a_bad_emulate_option_names_the_option_not_the_profile(args, needle):
+    line = error_line(invoke("emulate", *args))
+    assert needle in line and "emulator.yaml" not in line

@@ -695,10 +695,11 @@ def calibrate(
     The table: medians over flights of tracking error, jitter, estimate error and lag, battery and landing offsets.
     """
     import yaml
+    from pydantic import ValidationError
 
     from tornadodrone.calibration import fit as calib
     from tornadodrone.calibration.outputs import OUTPUT_ENTRIES, write_outputs
-    from tornadodrone.profiles import RealismConfig, expand_realism
+    from tornadodrone.profiles import RealismConfig, expand_realism, field_path
 
     _check_range("--repeats", repeats, 1, 64)
     _check_range("--seed", seed, 0, SEED_MAX)
@@ -710,8 +711,13 @@ def calibrate(
         fields = realism
     try:
         start = RealismConfig.model_validate(expand_realism(fields))
+    except ValidationError as exc:  # the field and what is wrong with it, as a profile's errors say them
+        err = exc.errors()[0]
+        why = err["msg"].removeprefix("Value error, ")
+        why = "unknown field (a typo?)" if err["type"] == "extra_forbidden" else why
+        _fail(f"--realism {realism}: {field_path(err['loc']) or 'realism'}: {' '.join(why.split())}")
     except (ValueError, yaml.YAMLError) as exc:
-        _fail(f"--realism {realism}: {str(exc).splitlines()[-1] if str(exc) else exc}")
+        _fail(f"--realism {realism}: {' '.join(str(exc).split()) or type(exc).__name__}")
     out = out or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
     if out.exists() and not out.is_dir():  # at once; prepare_output_folder's other checks follow the flights'
         _fail(f"{out}: exists and is not a folder")
@@ -966,6 +972,10 @@ def emulate(
 
     if pad is None and scenario is not None:
         pad = True  # asking for a scenario's world asks for its pad
+    if port is not None:  # an option's error names the option, not the profile it overrides
+        _check_range("--port", port, 0, 65535)
+    if controller is not None and controller not in ("crazyflie-pid", "dsl"):
+        _fail(f"--controller {controller}: not an onboard controller (crazyflie-pid or dsl)")
     overrides = {"port": port, "scenario": scenario, "controller": controller, "pad": pad}
     try:
         cfg = load_emulate_config(resolve_profile(profile, "flight"), overrides, vrpn=vrpn)

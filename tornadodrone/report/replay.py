@@ -31,6 +31,12 @@ def find_scenario(run: EvalRun, scenario: str) -> ScenarioRun:
     raise ReportError(f"{run.folder}: no scenario {scenario!r} (has {', '.join(run.scenarios)})")
 
 
+def has_traced_steps(sc: ScenarioRun, episode: int) -> bool:
+    """Whether ``episode`` has a traced step to draw (a flight that ended before the agent flew has none)."""
+    active = sc.traces()["active"]
+    return 0 <= episode < active.shape[1] and bool(active[:, episode].any())
+
+
 def episode_frames(sc: ScenarioRun, episode: int, fps: float, max_frames: int | None = None) -> list[SceneFrame]:
     """Frames of one episode at about ``fps`` frames per simulated second, at most ``max_frames`` (last included)."""
     tr = sc.traces()
