@@ -108,6 +108,7 @@ BAD_PROFILES = {
     "bad_yaml": ("env: [1, 2\n", "not valid YAML at line"),
     "duplicate_top_key": ("seed: 1\nname: a\nseed: 2\n", "line 3: duplicate key 'seed'"),
     "duplicate_nested_key": ("env:\n  pad: {size_m: 0.3, motions: [static], size_m: 0.4}\n", "duplicate key 'size_m'"),
+    "set_for_a_tuple": ("env: {arena_m: !!set {1, 2, 3}}\n", "YAML sets (!!set) are not allowed"),
 }
 
 
@@ -748,3 +749,11 @@ def test_a_bad_calibrate_realism_names_its_field(tmp_path, text, needle):
 def test_a_bad_emulate_option_names_the_option_not_the_profile(args, needle):
     line = error_line(invoke("emulate", *args))
     assert needle in line and "emulator.yaml" not in line
+
+
+def test_check_refuses_a_flight_profile_whose_policy_file_is_missing(tmp_path):
+    prof = tmp_path / "f.yaml"
+    prof.write_text('name: f\nflight: {uri: "udp://127.0.0.1:19850", policy: nothere.safetensors, mocap: {type: sim}, '
+                    "emulator: {scenario: spl}}\n")  # fmt: skip
+    line = error_line(invoke("check", prof))
+    assert line == "error: flight.policy: nothere.safetensors: policy file not found"

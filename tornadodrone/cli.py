@@ -342,8 +342,10 @@ def _training_profile(name: str) -> Profile:
 
 
 def _check_flight(prof: Profile) -> None:
-    """A flight section's link URI and dry-run scenario, as ``tornado fly`` checks them (exit 2 if bad)."""
+    """A flight section's link URI, dry-run scenario and policy file, as ``tornado fly`` checks them (exit 2 if
+    bad; the policy as ``fly`` reads it, relative to the working folder)."""
     from tornadodrone.link.crazyflie_link import check_uri
+    from tornadodrone.policy import Agent
 
     try:
         check_uri(prof.flight.uri, resolve=False)
@@ -351,6 +353,11 @@ def _check_flight(prof: Profile) -> None:
             resolve_one_scenario(prof.flight.emulator.scenario, "flight.emulator.scenario")
     except BadInputError as exc:
         _fail(str(exc))
+    if prof.flight.policy is not None:
+        try:
+            Agent.load(Path(prof.flight.policy))
+        except BadInputError as exc:  # PolicyError: one line naming the file
+            _fail(f"flight.policy: {exc}")
 
 
 def _same_file(a: Path, b: Path) -> bool:

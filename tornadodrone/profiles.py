@@ -934,6 +934,9 @@ def _check_events(text: str) -> None:
     for event in yaml.parse(text, Loader=_LOADER):
         if isinstance(event, yaml.AliasEvent):
             raise _YamlRefused("YAML aliases (*name) are not allowed in a profile", event.start_mark)
+        if isinstance(event, yaml.MappingStartEvent) and event.tag == "tag:yaml.org,2002:set":
+            raise _YamlRefused("YAML sets (!!set) are not allowed in a profile: they keep no order; write a list",
+                               event.start_mark)  # fmt: skip
         top = open_[-1] if open_ else None
         if isinstance(event, yaml.ScalarEvent | yaml.MappingStartEvent | yaml.SequenceStartEvent) and top is not None:
             keys, is_key = top
