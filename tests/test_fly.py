@@ -230,6 +230,21 @@ def test_an_out_folder_another_flight_writes_or_with_a_flight_file_is_refused_be
     assert (notes / "flight").read_text() == "my notes"
 
 
+def test_a_flight_log_that_cannot_be_written_says_how_the_flight_ended(actor, tmp_path, monkeypatch):
+    import errno
+
+    from tornadodrone.link import flight
+
+    def full_disk(log, folder, *args):
+        raise OSError(errno.ENOSPC, "No space left on device", str(folder / "flight" / "traces.npz"))
+
+    monkeypatch.setattr(flight, "write_flight_run", full_disk)
+    with pytest.raises(OSError) as exc:
+        fly_profile(profile(), actor, tmp_path)
+    assert exc.value.errno == errno.ENOSPC and exc.value.filename.endswith("traces.npz")
+    assert "the flight ended success" in exc.value.strerror and "exit 0" in exc.value.strerror
+
+
 def test_geofence_breach_lands(actor, tmp_path):
     # the drone takes off at x = -0.8 m inside the fence; the pad (within 0.5 m of the origin) is outside it
     log = fly_profile(profile(flight={"arena_max_m": (-0.7, 2.5, 2.5)}), actor, tmp_path)

@@ -432,5 +432,9 @@ def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | No
         raise
     finally:
         realism = f"emulated ({dry.env.realism.name})" if dry is not None else "real flight"
-        write_flight_run(log, out_dir, profile, agent.describe(), realism)
+        try:
+            write_flight_run(log, out_dir, profile, agent.describe(), realism)
+        except OSError as exc:  # a full disk: say what the flight did, since its log cannot
+            flown = f"the flight ended {log.outcome} ({log.reason or 'no reason'}, exit {int(log.exit_code)})"
+            raise OSError(exc.errno, f"{exc.strerror or exc}; {flown}, its log is incomplete", exc.filename) from None
     return log

@@ -21,7 +21,7 @@ import pandas as pd
 
 from tornadodrone import runfolder
 from tornadodrone.calibration.flightlog import log_frame
-from tornadodrone.errors import BadInputError, ExitCode
+from tornadodrone.errors import BadInputError, ExitCode, writing
 from tornadodrone.evaluation import metrics
 from tornadodrone.outdir import is_run_entry, lock_folder
 from tornadodrone.profiles import Profile
@@ -165,7 +165,8 @@ def write_flight_run(
     })  # fmt: skip
     runfolder.write_scenario(folder / "flight", profile, table, arr, summary)
     if log.steps:
-        nanobench_frame(log).to_csv(folder / "flight" / FLIGHT_LOG_CSV, index=False)
+        with writing(folder / "flight" / FLIGHT_LOG_CSV):  # a full disk names the file
+            nanobench_frame(log).to_csv(folder / "flight" / FLIGHT_LOG_CSV, index=False)
     emulator = profile.flight.emulator if profile.flight is not None else None
     seed = emulator.seed if emulator is not None else None  # a dry run's world has one; a real flight none
     runfolder.write_run(folder, {"kind": "fly", "controller": "agent", "controller_config": controller,
