@@ -131,6 +131,31 @@ def test_replay_writes_an_mp4_when_imageio_ffmpeg_is_there(runs, tmp_path):
     assert path.read_bytes()[4:8] == b"ftyp"  # an MP4 container
 
 
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_an_animation_that_cannot_be_written_whole_leaves_the_earlier_one(tmp_path, suffix):
+    """A file-size limit (or a full disk) mid-write: the error names the file, and no cut file replaces the old
+    one (ffmpeg says nothing to us when its last write fails, so an MP4 is read back before it counts)."""
+    import subprocess
+    import sys
+
+    old = tmp_path / f"ep{suffix}"
+    old.write_bytes(b"the earlier animation")
+    code = ("import numpy as np, sys; from pathlib import Path; from tornadodrone.report.replay import _write_images\n"
+            "images = list(np.random.default_rng(0).integers(0, 255, (30, 256, 256, 3), dtype=np.uint8))\n"
+            "try:\n    _write_images(images, Path(sys.argv[1]), 10.0)\n"
+            "except OSError as exc:\n    print(exc.filename, exc.strerror); sys.exit(74)\n")
+
+    def limit() -> None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_FSIZE, (64_000, 64_000))  # 30 frames of noise take megabytes
+
+    res = subprocess.run([sys.executable, "-c", code, str(old)], capture_output=True, text=True, preexec_fn=limit,
+                         timeout=300, check=False)  # fmt: skip
+    assert res.returncode == 74 and res.stdout.startswith(str(old)), (res.stdout, res.stderr[-2000:])
+    assert old.read_bytes() == b"the earlier animation" and [p.name for p in tmp_path.iterdir()] == [old.name]
+
+
 @pytest.mark.parametrize(
     "args, named",
     [

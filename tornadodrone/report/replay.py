@@ -7,8 +7,10 @@ MP4 needs an ffmpeg binary: ``pip install imageio-ffmpeg`` (the ``video`` extra)
 
 from __future__ import annotations
 
+import errno
 import logging
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -119,23 +121,46 @@ def _check_writable(out: Path) -> None:
 
 
 def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
-    """(H, W, 3) uint8 images as a GIF (Pillow) or an MP4 (ffmpeg) playing at ``fps``, after :func:`_check_writable`."""
-    with writing(out):
+    """(H, W, 3) uint8 images as a GIF (Pillow) or an MP4 (ffmpeg) playing at ``fps``, after :func:`_check_writable`.
+
+    Written to a temporary file beside ``out`` and renamed over it once whole (an MP4 once ffmpeg reads
+    every frame back: ffmpeg says nothing to us when its last write fails), so a full disk leaves no cut
+    file and no earlier one destroyed.
+
+    Raises:
+        OSError: naming ``out``, when it cannot be written whole.
+    """
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    try:
         if out.suffix.lower() == ".gif":
             from PIL import Image  # Pillow, which matplotlib brings: no imageio needed for a GIF
 
             pics = [Image.fromarray(im).quantize(colors=128, method=Image.Quantize.FASTOCTREE) for im in images]
-            pics[0].save(out, save_all=True, append_images=pics[1:], duration=round(1000 / fps), loop=0,
-                         optimize=True)  # fmt: skip
+            pics[0].save(tmp, format="GIF", save_all=True, append_images=pics[1:], duration=round(1000 / fps),
+                         loop=0, optimize=True)  # fmt: skip
         else:
             import imageio_ffmpeg
 
             size_px = (images[0].shape[1], images[0].shape[0])
-            writer = imageio_ffmpeg.write_frames(str(out), size_px, fps=fps, macro_block_size=16, quality=6)
+            writer = imageio_ffmpeg.write_frames(str(tmp), size_px, fps=fps, macro_block_size=16, quality=6,
+                                                 ffmpeg_log_level="quiet")  # fmt: skip
             writer.send(None)
             for im in images:
                 writer.send(np.ascontiguousarray(im))
             writer.close()
+            try:
+                frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp))
+            except (RuntimeError, OSError):
+                frames = 0
+            if frames != len(images):
+                raise OSError(errno.EIO, f"ffmpeg wrote {frames} of {len(images)} frames (a full disk?)", str(out))
+        os.replace(tmp, out)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     log.info("wrote %s: %d frames", out, len(images))
     return out
 
