@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ import pandas as pd
 import yaml
 
 from tornadodrone.calibration.fit import Comparison, FitResult
+from tornadodrone.errors import writing
 
 REALISM_HEADER = """\
 # A realism fitted by `tornado calibrate --fit` to real Crazyflie flights; the command, its flights
@@ -100,18 +102,25 @@ OUTPUT_ENTRIES = ("run.json", "comparison.csv", "comparison.md", "flights.csv", 
 
 def write_outputs(out: Path, c: Comparison, logs: dict[str, pd.DataFrame], run: dict,
                   result: FitResult | None = None, estimator: pd.DataFrame | None = None) -> list[Path]:  # fmt: skip
-    """Write the calibration folder ``out``; returns the files written."""
-    files = [out / "run.json", out / "comparison.csv", out / "comparison.md", out / "flights.csv", out / "overlay.png"]
-    if estimator is not None:
-        estimator.to_csv(out / "estimator.csv", index=False)
-        files.append(out / "estimator.csv")
-    (out / "run.json").write_text(json.dumps(run, indent=2, default=str) + "\n")
-    c.table.to_csv(out / "comparison.csv", index=False)
-    (out / "comparison.md").write_text(comparison_markdown(c))
-    c.flights.to_csv(out / "flights.csv", index=False)
-    overlay_figure(out / "overlay.png", c, logs)
+    """Write the calibration folder ``out``; returns the files written.
+
+    The fitted realism first (what a fit is run for), ``run.json`` last (a folder with it is whole); a
+    write that fails (a full disk) raises an ``OSError`` naming its file.
+    """
+    writes: list[tuple[Path, Callable[[Path], object]]] = []
     if result is not None:
-        write_realism(out / "realism.yaml", result)
-        result.history.to_csv(out / "fit_history.csv", index=False)
-        files += [out / "realism.yaml", out / "fit_history.csv"]
+        writes += [(out / "realism.yaml", lambda p: write_realism(p, result)),
+                   (out / "fit_history.csv", lambda p: result.history.to_csv(p, index=False))]  # fmt: skip
+    writes += [(out / "comparison.csv", lambda p: c.table.to_csv(p, index=False)),
+               (out / "comparison.md", lambda p: p.write_text(comparison_markdown(c))),
+               (out / "flights.csv", lambda p: c.flights.to_csv(p, index=False))]  # fmt: skip
+    if estimator is not None:
+        writes.append((out / "estimator.csv", lambda p: estimator.to_csv(p, index=False)))
+    writes += [(out / "overlay.png", lambda p: overlay_figure(p, c, logs)),
+               (out / "run.json", lambda p: p.write_text(json.dumps(run, indent=2, default=str) + "\n"))]  # fmt: skip
+    files = []
+    for path, write in writes:
+        with writing(path):
+            write(path)
+        files.append(path)
     return files
