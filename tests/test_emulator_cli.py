@@ -79,7 +79,7 @@ def test_emulate_with_vrpn_publishes_drone_and_pad(tmp_path):
         proc.kill()
 
 
-@pytest.mark.parametrize("args, what", [(["--controller", "pid9"], "emulate.controller"),
+@pytest.mark.parametrize("args, what", [(["--controller", "pid9"], "--controller pid9"),
                                         (["--scenario", "nope"], "nope: no such scenario"),
                                         (["--deck", "bcColorLED"], "deck 'bcColorLED': known decks are")])  # fmt: skip
 def test_emulate_bad_input_is_one_line_and_exit_2(args, what):

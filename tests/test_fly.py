@@ -176,20 +176,6 @@ def test_mocap_dropout_holds_then_lands(actor, tmp_path):
     assert events(log)[-1] == "landed, motors off"
 
 
-def test_an_event_echo_that_fails_in_the_air_changes_nothing_of_the_flight(actor, tmp_path):
-    """`tornado fly | head -3`: the reader leaves while the drone flies; the echo stops, the flight lands on."""
-    seen = []
-
-    def echo(t_s, what):
-        seen.append(what)
-        if what == "agent takes over":
-            raise BrokenPipeError(32, "Broken pipe")
-
-    log = fly_profile(profile(), actor, tmp_path, on_event=echo)
-    assert log.exit_code is ExitCode.OK, log.events
-    assert seen[-1] == "agent takes over" and events(log)[-1].startswith("motors stopped")  # echoed no further
-
-
 def test_a_failure_of_ours_in_the_air_lands_before_it_propagates(actor, tmp_path, monkeypatch):
     from tornadodrone.link import flight
 
@@ -230,17 +216,28 @@ def test_an_out_folder_another_flight_writes_or_with_a_flight_file_is_refused_be
     assert (notes / "flight").read_text() == "my notes"
 
 
-def test_a_flight_log_that_cannot_be_written_says_how_the_flight_ended(actor, tmp_path, monkeypatch):
+def test_a_stdout_and_a_disk_that_fail_change_nothing_of_the_flight_and_the_error_says_how_it_ended(
+        actor, tmp_path, monkeypatch):  # fmt: skip
+    """`tornado fly | head -3`: the reader leaves while the drone flies; the echo stops and the flight lands on.
+    Its log then cannot be written (a full disk): the one error names the file and says how the flight ended."""
     import errno
 
     from tornadodrone.link import flight
+
+    seen = []
+
+    def echo(t_s, what):
+        seen.append(what)
+        if what == "agent takes over":
+            raise BrokenPipeError(32, "Broken pipe")
 
     def full_disk(log, folder, *args):
         raise OSError(errno.ENOSPC, "No space left on device", str(folder / "flight" / "traces.npz"))
 
     monkeypatch.setattr(flight, "write_flight_run", full_disk)
     with pytest.raises(OSError) as exc:
-        fly_profile(profile(), actor, tmp_path)
+        fly_profile(profile(), actor, tmp_path, on_event=echo)
+    assert seen[-1] == "agent takes over"  # echoed no further, and flown on to the pad:
     assert exc.value.errno == errno.ENOSPC and exc.value.filename.endswith("traces.npz")
     assert "the flight ended success" in exc.value.strerror and "exit 0" in exc.value.strerror
 

@@ -10,6 +10,7 @@ Units are SI and in the field names; angles in profiles are degrees (``_deg``), 
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import os
@@ -1224,12 +1225,17 @@ def dump_profile(profile: Profile, path: str | Path) -> None:
     text = yaml.safe_dump(profile.model_dump(mode="json"), sort_keys=False)
     refuse_special_file(path)
     path = Path(path)
+    if path.is_symlink():  # write where the link points, as a plain write would (a loop: one line, from the CLI)
+        path = path.resolve()
+    if path.is_dir():
+        raise BadInputError(f"{path}: cannot write the profile (Is a directory)")
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         tmp.write_text(text)
         os.replace(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # a parent that is a file fails the unlink too
+            tmp.unlink(missing_ok=True)
         if exc.errno in FULL_DISK_ERRNOS:
             raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise BadInputError(f"{path}: cannot write the profile ({exc.strerror or exc})") from None

@@ -10,6 +10,7 @@ reads (and requires) what the actor was trained with.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import re
@@ -44,7 +45,8 @@ def write_safetensors(save: Callable[..., None], tensors: dict, path: Path, **kw
         save(tensors, str(tmp), **kwargs)
         os.replace(tmp, path)
     except Exception as exc:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError) or type(exc).__name__ == "SafetensorError":
             found = re.search(r"os error (\d+)", str(exc))
             code = int(found.group(1)) if found else errno.EIO

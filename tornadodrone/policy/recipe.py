@@ -17,6 +17,7 @@ and :func:`chosen_seed` says which to bundle.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import shutil
@@ -90,7 +91,8 @@ def _copy_atomically(src: Path, dest: Path) -> None:
         shutil.copyfile(src, tmp)
         os.replace(tmp, dest)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
         if exc.filename == str(src):
             raise
         raise OSError(exc.errno, exc.strerror, str(dest)) from None

@@ -7,6 +7,7 @@ MP4 needs an ffmpeg binary: ``pip install imageio-ffmpeg`` (the ``video`` extra)
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import logging
 import math
@@ -156,10 +157,12 @@ def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
                 raise OSError(errno.EIO, f"ffmpeg wrote {frames} of {len(images)} frames (a full disk?)", str(out))
         os.replace(tmp, out)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
         raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
         raise
     log.info("wrote %s: %d frames", out, len(images))
     return out
