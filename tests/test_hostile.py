@@ -543,6 +543,11 @@ def test_report_on_a_damaged_run_folder(tmp_path, run_copy, how):
     refused(tmp_path, ["report", run_copy, "--out", "o"], ("run",))
 
 
+def test_an_episodes_csv_of_a_header_only_says_it_has_no_episodes(tmp_path, run_copy):
+    _mutate(run_copy, "csv_header_only")
+    refused(tmp_path, ["report", run_copy, "--out", "o"], ("episodes.csv: no episodes (a header and no rows)",))
+
+
 @pytest.mark.parametrize("how", RUN_DAMAGE + TRACE_DAMAGE)
 def test_replay_on_a_damaged_run_folder(tmp_path, run_copy, how):
     _mutate(run_copy, how)

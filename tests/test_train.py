@@ -102,6 +102,27 @@ def test_resume_without_checkpoint_is_one_line_error(tmp_path):
     assert res.exit_code == 2 and "no checkpoint" in res.output
 
 
+def test_a_stdout_that_fails_during_training_stops_the_output_not_the_run(tmp_path, monkeypatch):
+    """`tornado train | head -1`: the run is trained, evaluated and carded; then it says stdout failed (74)."""
+    import yaml
+    from typer.testing import CliRunner
+
+    from tornadodrone import cli
+
+    prof = tmp_path / "tiny.yaml"
+    prof.write_text(yaml.safe_dump({**TINY, "train": {**TINY["train"], "final_eval_episodes": 1}}))
+
+    def gone(*args, **kwargs):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(cli.console, "print", gone)
+    args = ["train", "--profile", str(prof), "--steps", "1000", "--out", str(tmp_path / "r")]
+    res = CliRunner().invoke(cli.app, args)
+    assert res.exit_code == 74 and "Broken pipe" in res.output, res.output
+    for name in ("agent.safetensors", "MODEL_CARD.md", "results.csv", "evaluation"):
+        assert (tmp_path / "r" / name).exists(), name
+
+
 def test_exported_file_loads_without_pickle(tmp_path):
     path = tmp_path / "a.safetensors"
     random_actor().save(path)

@@ -18,6 +18,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, get_args
@@ -1072,45 +1073,65 @@ def train_cmd(
 
 
 def _train_one(prof, out: Path, steps, seed, resume: bool, eval_episodes: int):
-    """Train one seed, then evaluate its chosen actor and write its card; the results table."""
+    """Train one seed, then evaluate its chosen actor and write its card; the results table.
+
+    A stdout that fails on the way (``tornado train | head``) stops the output, not the work: training,
+    the evaluation and the card are finished and written, and then the failure is raised (exit 74).
+    """
     from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from tornadodrone.policy.recipe import REPORT_SEED, finish_run, results_markdown
     from tornadodrone.policy.train import train
 
+    failed: list[OSError] = []
+
+    def tolerant(show: Callable[..., object]) -> Callable[..., None]:
+        def call(*args: object, **kwargs: object) -> None:
+            if not failed:
+                try:
+                    show(*args, **kwargs)
+                except OSError as exc:  # a closed or full stdout: keep working, say it at the end
+                    failed.append(exc)
+
+        return call
+
+    say = tolerant(console.print)
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,} steps"),
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn())  # fmt: skip
     with make_progress(console, *columns, quiet=_QUIET["on"]) as bar:
         task = bar.add_task("training", total=steps or (prof.train.steps if prof else 0), info="")  # 0: set by p
+        update = tolerant(bar.update)
 
         def on_progress(p) -> None:
             info = (f"{p.steps_per_s:,.0f} steps/s  {p.phase}  reward {p.mean_reward:.1f}  "
                     f"success {p.success_rate:.0%}  last eval {p.eval_success:.0%}")  # fmt: skip
-            bar.update(task, total=p.total, completed=p.steps, info=info)
+            update(task, total=p.total, completed=p.steps, info=info)
 
         result = train(prof, out, steps=steps, seed=seed, resume=resume, on_progress=on_progress)
-        bar.update(task, completed=result.steps, info="")
-    console.print(f"{result.steps:,} steps in {result.wall_s / 60:.1f} min; best training-time eval success "
-                  f"{result.best_eval_success:.1%}")  # fmt: skip
+        update(task, completed=result.steps, info="")
+    say(f"{result.steps:,} steps in {result.wall_s / 60:.1f} min; best training-time eval success "
+        f"{result.best_eval_success:.1%}")  # fmt: skip
     episodes = load_profile(out / "profile.yaml").train.final_eval_episodes if eval_episodes is None else eval_episodes
     eval_columns = (TextColumn("{task.description:20s}"), BarColumn(),
                     TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn())  # fmt: skip
     with make_progress(console, *eval_columns, quiet=_QUIET["on"], transient=True) as bar:
         tasks: dict[str, int] = {}
 
-        def on_step(name: str, t: int, total: int) -> None:
+        def show_step(name: str, t: int, total: int) -> None:
             if name not in tasks:
                 tasks[name] = bar.add_task(f"evaluating {name}", total=total)
             bar.update(tasks[name], completed=t)
 
         t0 = time.perf_counter()
-        table = finish_run(out, episodes, REPORT_SEED, on_step)
+        table = finish_run(out, episodes, REPORT_SEED, tolerant(show_step))
     if table is not None:
-        console.print(f"the agent over the table scenarios, {episodes} episodes each, seed {REPORT_SEED} "
-                      f"({time.perf_counter() - t0:.0f} s):")  # fmt: skip
-        console.print(results_markdown(table))
-    console.print(f"agent: {out / 'agent.safetensors'}; card: {out / 'MODEL_CARD.md'}"
-                  + (f"; eval run: {out / 'evaluation'}" if table is not None else ""))  # fmt: skip
+        say(f"the agent over the table scenarios, {episodes} episodes each, seed {REPORT_SEED} "
+            f"({time.perf_counter() - t0:.0f} s):")  # fmt: skip
+        say(results_markdown(table))
+    say(f"agent: {out / 'agent.safetensors'}; card: {out / 'MODEL_CARD.md'}"
+        + (f"; eval run: {out / 'evaluation'}" if table is not None else ""))  # fmt: skip
+    if failed:
+        raise failed[0]
     return table
 
 

@@ -402,6 +402,8 @@ def read_episodes(path: Path, expected_rows: int | None = None) -> pd.DataFrame:
         for k, row in enumerate(rows, start=1):
             if len(row) != len(header):  # pandas would fill a short row's missing cells with "none"
                 raise RunFolderError(f"{path}: row {k} has {len(row)} cells, the header {len(header)}")
+    if df.empty:  # a header and no rows: not "non-numeric values", which is what the checks below would say
+        raise RunFolderError(f"{path}: no episodes (a header and no rows)")
     problem = numbers_problem(df, [c for c in EPISODE_COLUMNS if c not in TEXT_COLUMNS])
     if problem:
         raise RunFolderError(f"{path}: {problem}")
