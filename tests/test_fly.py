@@ -242,6 +242,19 @@ def test_a_stdout_and_a_disk_that_fail_change_nothing_of_the_flight_and_the_erro
     assert "the flight ended success" in exc.value.strerror and "exit 0" in exc.value.strerror
 
 
+def test_a_signal_before_the_flights_handlers_is_recorded_as_an_interruption(actor, tmp_path, monkeypatch):
+    from tornadodrone.link import flight
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt  # as the CLI's handler raises it for a SIGTERM before take-off
+
+    monkeypatch.setattr(flight, "fly", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        fly_profile(profile(), actor, tmp_path)
+    s = summary(tmp_path)
+    assert s["exit_code"] == ExitCode.INTERRUPTED and s["reason"] == "interrupted before take-off"
+
+
 def test_geofence_breach_lands(actor, tmp_path):
     # the drone takes off at x = -0.8 m inside the fence; the pad (within 0.5 m of the origin) is outside it
     log = fly_profile(profile(flight={"arena_max_m": (-0.7, 2.5, 2.5)}), actor, tmp_path)

@@ -430,6 +430,10 @@ def fly_profile(profile: Profile, agent: Agent, out_dir: Path, clock: Clock | No
         log.event(clock.now() - t0, str(exc))
         log.end("crash", str(exc), exc.exit_code)
         raise
+    except KeyboardInterrupt:  # a signal before the flight's own handlers (which land) were installed
+        log.event(clock.now() - t0, "interrupted before take-off")
+        log.end("timeout", "interrupted before take-off", ExitCode.INTERRUPTED)
+        raise
     finally:
         realism = f"emulated ({dry.env.realism.name})" if dry is not None else "real flight"
         try:
