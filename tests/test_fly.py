@@ -338,6 +338,7 @@ def test_port_in_use_is_exit_3_and_the_log_is_written(actor, tmp_path):
     ({"uri": "udp://127.0.0.1:notaport"}, "not udp://host:port"),
     ({"uri": "udp://127.0.0.1:99999"}, "not udp://host:port"),
     ({"uri": "tcp://127.0.0.1:19850"}, "unknown scheme"),
+    ({"uri": "udp://[::1]:19850"}, "an IPv6 address; cflib's UDP link is IPv4"),
 ])  # fmt: skip
 def test_bad_flight_config_is_refused_before_anything_starts(actor, tmp_path, recording, flight, message):
     with pytest.raises(BadInputError, match=message) as exc:

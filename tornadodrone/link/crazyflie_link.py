@@ -61,6 +61,9 @@ def check_uri(uri: str, resolve: bool = True) -> tuple[str, int] | None:
         url, port = urlparse("udp://"), -1
     if not url.hostname or port is None or not 0 < port < 65536:
         raise BadInputError(f"flight.uri: {uri!r} is not udp://host:port with a port in 1-65535")
+    if ":" in url.hostname:  # cflib's UDP driver opens an IPv4 socket
+        raise BadInputError(f"flight.uri: {uri}: an IPv6 address; cflib's UDP link is IPv4 (use 127.0.0.1 or an "
+                            "IPv4 host)")  # fmt: skip
     if not resolve:
         return url.hostname, port
     try:
