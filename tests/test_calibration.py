@@ -101,6 +101,8 @@ def test_calibrate_writes_the_comparison_and_a_loadable_fitted_realism(tmp_path,
     again = _invoke("calibrate", CIRCLE, "--realism", out / "realism.yaml", "--repeats", "1", "--out", tmp_path / "b")
     assert again.exit_code == 0, again.output
     assert _invoke("calibrate", CIRCLE, "--out", out).exit_code == 2  # not into a used folder without --force
+    rep = _invoke("report", out, "--out", tmp_path / "rep")  # a calibration is not a run report reads: it says so
+    assert rep.exit_code == 2 and "a calibrate folder (its tables are comparison.md" in rep.output, rep.output
 
 
 @pytest.mark.parametrize(

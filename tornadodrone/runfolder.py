@@ -444,6 +444,9 @@ def read_run(folder: Path) -> RunFolder:
     if version != SCHEMA_VERSION:
         raise RunFolderError(f"{path}: schema_version {version!r}, this version reads {SCHEMA_VERSION}")
     names = meta.get("scenarios")
+    if meta.get("command") == "calibrate":  # a calibration folder holds no episodes to report
+        raise RunFolderError(f"{folder}: a calibrate folder (its tables are comparison.md and comparison.csv); "
+                             "report reads eval, baseline and fly runs")  # fmt: skip
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise RunFolderError(f"{path}: no 'scenarios' list")
     for name in names:
