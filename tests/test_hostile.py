@@ -993,3 +993,48 @@ def test_check_refuses_to_overwrite_its_own_input(tmp_path):
         r = CliRunner().invoke(app, ["check", str(mine), "--resolved", str(target)])
         assert r.exit_code == 2 and "is the profile being checked" in r.stderr
         assert mine.read_text() == "# my notes\nname: mine\n"
+
+
+def _stdout_closed() -> None:
+    os.close(1)  # in the child before it starts: `tornado ... >&-`
+
+
+def test_a_stdout_closed_from_the_start_is_exit_74_after_the_work(tmp_path):
+    """`tornado eval ... >&-`: the run is written, and the table that reaches no one is an error, not silence."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    res = subprocess.run([sys.executable, "-m", "tornadodrone.cli", "-q", "eval", "--scenario", "spl", "--episodes",
+                          "2", "--out", "ev"], cwd=tmp_path, env=env, stdout=None, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_stdout_closed, timeout=300, check=False)  # fmt: skip
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 74 and lines == ["error: stdout: closed, so what the command prints reaches no one"], (
+        res.stderr[-2000:])
+    assert (tmp_path / "ev" / "run.json").is_file() and (tmp_path / "ev" / "spl" / "episodes.csv").is_file()
+
+
+def test_the_emulator_serves_with_its_stdout_closed(tmp_path):
+    """`tornado emulate >&-` (a launcher that keeps no output): it serves, and SIGTERM stops it, exit 0."""
+    from tornadodrone.link import crtp
+    from tornadodrone.link.dryrun import free_port
+
+    port = free_port()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "tornadodrone.cli", "emulate", "--port", str(port)], cwd=tmp_path,
+                            env=env, stderr=subprocess.PIPE, text=True, preexec_fn=_stdout_closed)  # fmt: skip
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(1.0)
+    try:
+        for _ in range(120):  # no ready line to read: ask the link until it answers (a socket event, not a sleep)
+            sock.sendto(crtp.encode(crtp.LINKCTRL, crtp.LINK_ECHO, b"anyone?"), ("127.0.0.1", port))
+            try:
+                if sock.recv(64).endswith(b"anyone?"):
+                    break
+            except (TimeoutError, ConnectionRefusedError):
+                continue
+        else:
+            pytest.fail("the emulator never answered")
+        proc.terminate()
+        _, err = proc.communicate(timeout=30)
+    finally:
+        sock.close()
+        proc.kill()
+    assert proc.returncode == 0 and "Traceback" not in err, err[-2000:]

@@ -75,6 +75,9 @@ def _stdout_failed() -> bool:
 
     The replacement keeps the interpreter's own flush at exit from failing a second time.
     """
+    if sys.stdout is None:  # started with stdout closed (`>&-`)
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the process
+        return True
     try:
         sys.stdout.write("\n")  # a failed write may have dropped its buffer: probe with one more
         sys.stdout.flush()
@@ -198,7 +201,13 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 class _Console(Console):
-    """rich's console, except that a closed stdout is our one-line error (exit 74), not rich's silent exit 1."""
+    """rich's console, except that a closed stdout is our one-line error (exit 74), not rich's silent exit 1 (a
+    pipe whose reader left) or silence (a stdout closed from the start)."""
+
+    def print(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 - rich's signature
+        if self._file is None and sys.stdout is None:  # started with stdout closed (`>&-`): rich would drop it
+            raise OSError(errno.EBADF, "closed, so what the command prints reaches no one")
+        super().print(*args, **kwargs)
 
     def on_broken_pipe(self) -> None:
         self.quiet = True

@@ -68,7 +68,7 @@ def port_seed(seed: int, port: int) -> int:
     return int(np.random.SeedSequence([seed, port]).generate_state(1, np.uint64)[0])
 
 
-def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | None = None,
+def serve(cfg: EmulateConfig, out: TextIO | None = None, stop: threading.Event | None = None,
           state_path: Path | None = None) -> int:  # fmt: skip
     """Run the emulator until ``stop`` is set or SIGINT/SIGTERM; print the ready line and status lines.
 
@@ -81,6 +81,8 @@ def serve(cfg: EmulateConfig, out: TextIO = sys.stdout, stop: threading.Event | 
 
     env = emulator_env(cfg)
     stop = stop or threading.Event()
+    if out is None:  # stdout, or nowhere when it was closed from the start (`>&-`): the emulator serves on
+        out = sys.stdout if sys.stdout is not None else open(os.devnull, "w")  # noqa: SIM115 - the process's
     tty = out.isatty()
 
     gone = []  # set once the reader of ``out`` went away (``tornado emulate | head -1``)
