@@ -125,6 +125,18 @@ def test_emulate_says_which_world_it_flies(args, world):
         proc.kill()
 
 
+def test_a_hang_up_stops_the_emulator_as_ctrl_c_does():
+    """The terminal or ssh session gone (SIGHUP): the emulator stops cleanly, exit 0, its last status said."""
+    proc = _start()
+    try:
+        _ready(proc)
+        proc.send_signal(signal.SIGHUP)
+        out, _ = proc.communicate(timeout=10)
+        assert proc.returncode == 0 and "stopped:" in out
+    finally:
+        proc.kill()
+
+
 def test_emulate_keeps_serving_when_its_output_pipe_closes():
     """`tornado emulate | head -1`: the reader leaves after the ready line; the emulator goes on, then stops cleanly."""
     proc = _start()

@@ -59,6 +59,10 @@ def emulator_env(cfg: EmulateConfig) -> EnvConfig:
     return env.model_copy(update={"pad": tile})
 
 
+# Ctrl-C, SIGTERM and a hang-up (the terminal or ssh session gone) stop the emulator cleanly, exit 0
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
 def port_seed(seed: int, port: int) -> int:
     """The world seed of an emulator serving ``port``: the profile's ``seed`` mixed with the port, so that
     emulators on different ports (a swarm, each its own drone) draw different noise, and one seed and port
@@ -70,7 +74,7 @@ def port_seed(seed: int, port: int) -> int:
 
 def serve(cfg: EmulateConfig, out: TextIO | None = None, stop: threading.Event | None = None,
           state_path: Path | None = None) -> int:  # fmt: skip
-    """Run the emulator until ``stop`` is set or SIGINT/SIGTERM; print the ready line and status lines.
+    """Run the emulator until ``stop`` is set or SIGINT, SIGTERM or SIGHUP; print the ready line and status lines.
 
     ``state_path`` keeps the EEPROM and stored params across restarts (see ``CrazyflieEmulator``).
 
@@ -107,7 +111,7 @@ def serve(cfg: EmulateConfig, out: TextIO | None = None, stop: threading.Event |
                             decks=cfg.decks, on_event=say, auto_arm=cfg.auto_arm, state_path=state_path,
                             arena_m=cfg.arena_m, room_m=cfg.room_m)  # fmt: skip
     if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in STOP_SIGNALS:
             signal.signal(sig, lambda *_: stop.set())
     feeder = None
     with emu:
