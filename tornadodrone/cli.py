@@ -29,7 +29,14 @@ from rich.table import Table
 from typer.core import TyperGroup
 
 import tornadodrone
-from tornadodrone.errors import BadInputError, ExitCode, TornadoError, raise_interrupt
+from tornadodrone.errors import (
+    FULL_DISK_ERRNOS,
+    INTERRUPT_SIGNALS,
+    BadInputError,
+    ExitCode,
+    TornadoError,
+    raise_interrupt,
+)
 from tornadodrone.outdir import prepare_output_folder, refuse_output_over_inputs, release_folders, run_entries
 from tornadodrone.profiles import (
     DRY_RUN_MOCAP,
@@ -67,7 +74,7 @@ def _printable(text: str) -> str:
 
 
 # A write that failed for want of room or a working device: output failed, the input was fine.
-_OUTPUT_ERRNOS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EIO, errno.EPIPE}
+_OUTPUT_ERRNOS = {*FULL_DISK_ERRNOS, errno.EIO, errno.EPIPE}
 
 
 def _stdout_failed() -> bool:
@@ -186,9 +193,10 @@ def _sigterm_as_ctrl_c() -> dict:
     under ``nohup`` SIGHUP stays ignored)."""
     if threading.current_thread() is not threading.main_thread():
         return {}
-    defaults = {signal.SIGTERM: signal.SIG_DFL, signal.SIGINT: signal.default_int_handler}
-    if hasattr(signal, "SIGHUP"):  # the terminal or ssh session gone: left at its default it kills, losing run.json
-        defaults[signal.SIGHUP] = signal.SIG_DFL
+    # each at its default: Python's Ctrl-C handler, or SIG_DFL (SIGTERM and SIGHUP, the terminal or ssh session
+    # gone, kill the process there and lose run.json)
+    defaults = {sig: signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL
+                for sig in INTERRUPT_SIGNALS}  # fmt: skip
     return {sig: signal.signal(sig, raise_interrupt) for sig, default in defaults.items()
             if signal.getsignal(sig) == default}  # fmt: skip
 
@@ -716,7 +724,7 @@ def calibrate(
 
     from tornadodrone.calibration import fit as calib
     from tornadodrone.calibration.outputs import OUTPUT_ENTRIES, write_outputs
-    from tornadodrone.profiles import RealismConfig, expand_realism, field_path
+    from tornadodrone.profiles import RealismConfig, expand_realism, validation_problem
 
     _check_range("--repeats", repeats, 1, 64)
     _check_range("--seed", seed, 0, SEED_MAX)
@@ -729,10 +737,7 @@ def calibrate(
     try:
         start = RealismConfig.model_validate(expand_realism(fields))
     except ValidationError as exc:  # the field and what is wrong with it, as a profile's errors say them
-        err = exc.errors()[0]
-        why = err["msg"].removeprefix("Value error, ")
-        why = "unknown field (a typo?)" if err["type"] == "extra_forbidden" else why
-        _fail(f"--realism {realism}: {field_path(err['loc']) or 'realism'}: {' '.join(why.split())}")
+        _fail(f"--realism {realism}: {validation_problem(exc)}")
     except (ValueError, yaml.YAMLError) as exc:
         _fail(f"--realism {realism}: {' '.join(str(exc).split()) or type(exc).__name__}")
     out = out or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -6,6 +6,7 @@ prints its one-line message and exits with its :attr:`TornadoError.exit_code`.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import signal
@@ -107,4 +108,29 @@ def writing(path: str | Path) -> Iterator[None]:
     except OSError as exc:
         if exc.filename is None:
             exc.filename = str(path)
+        raise
+
+
+FULL_DISK_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)  # a write that found no room: the output failed
+
+
+@contextmanager
+def written_whole(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` to write, and rename it over ``path`` once the block ends: a full
+    disk (or any failure) leaves no cut file where ``path`` is, nor destroys an earlier one.
+
+    The temporary file keeps ``path``'s suffix (writers that pick a format by it). On a failure it is removed;
+    an ``OSError`` about it, or naming no file, is raised again naming ``path``, the file that could not be
+    written (one about another file, a copy's source, keeps its own name).
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):  # a parent that is a file fails the unlink too
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename in (None, str(tmp)):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         raise

@@ -10,10 +10,7 @@ Units are SI and in the field names; angles in profiles are degrees (``_deg``), 
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import math
-import os
 import re
 from importlib import resources
 from importlib.resources.abc import Traversable
@@ -33,7 +30,7 @@ from pydantic import (
     model_validator,
 )
 
-from tornadodrone.errors import BadInputError, refuse_special_file, why_not_a_file
+from tornadodrone.errors import FULL_DISK_ERRNOS, BadInputError, refuse_special_file, why_not_a_file, written_whole
 
 
 class ProfileError(BadInputError):
@@ -1000,14 +997,19 @@ def parse_profile(data: Any, source: str = "<profile>") -> Profile:
     try:
         return Profile.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        if err["type"] == "extra_forbidden":
-            msg = "unknown field (a typo?)"
-        else:
-            msg = _one_line(err["msg"].removeprefix("Value error, "), 300) + _what_yaml_read(err)
-        raise ProfileError(f"{source}: {field_path(err['loc'])}: {msg}") from None
+        raise ProfileError(f"{source}: {validation_problem(exc)}") from None
     except RecursionError:
         raise ProfileError(f"{source}: nested too deeply") from None
+
+
+def validation_problem(exc: ValidationError) -> str:
+    """A validation error's first problem on one line, ``field.path: what is wrong``, as profile errors say it."""
+    err = exc.errors()[0]
+    if err["type"] == "extra_forbidden":
+        msg = "unknown field (a typo?)"
+    else:
+        msg = _one_line(err["msg"].removeprefix("Value error, "), 300) + _what_yaml_read(err)
+    return f"{field_path(err['loc'])}: {msg}"
 
 
 def _what_yaml_read(err: dict) -> str:
@@ -1211,9 +1213,6 @@ def with_controller(profile: Profile, controller: str, source: str = "--controll
     return parse_profile(data, f"{source} {controller}")
 
 
-FULL_DISK_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)  # the output failed, not the input
-
-
 def dump_profile(profile: Profile, path: str | Path) -> None:
     """Write the resolved profile (every default filled in) as YAML, through a temporary file renamed over
     ``path``, so that a full disk never leaves a cut profile that still reads as a valid, different one.
@@ -1229,13 +1228,10 @@ def dump_profile(profile: Profile, path: str | Path) -> None:
         path = path.resolve()
     if path.is_dir():
         raise BadInputError(f"{path}: cannot write the profile (Is a directory)")
-    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        with written_whole(path) as tmp:
+            tmp.write_text(text)
     except OSError as exc:
-        with contextlib.suppress(OSError):  # a parent that is a file fails the unlink too
-            tmp.unlink(missing_ok=True)
         if exc.errno in FULL_DISK_ERRNOS:
-            raise OSError(exc.errno, exc.strerror, str(path)) from None
+            raise
         raise BadInputError(f"{path}: cannot write the profile ({exc.strerror or exc})") from None

@@ -14,6 +14,7 @@ import threading
 from pathlib import Path
 from typing import Any, TextIO
 
+from tornadodrone.errors import INTERRUPT_SIGNALS
 from tornadodrone.profiles import (
     EmulateConfig,
     EnvConfig,
@@ -57,10 +58,6 @@ def emulator_env(cfg: EmulateConfig) -> EnvConfig:
         return env
     tile = env.pad.model_copy(update={"size_m": 0.02, "top_height_m": 0.02, "motions": ["static"], "tilt_max_deg": 0.0})
     return env.model_copy(update={"pad": tile})
-
-
-# Ctrl-C, SIGTERM and a hang-up (the terminal or ssh session gone) stop the emulator cleanly, exit 0
-STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
 def port_seed(seed: int, port: int) -> int:
@@ -111,7 +108,7 @@ def serve(cfg: EmulateConfig, out: TextIO | None = None, stop: threading.Event |
                             decks=cfg.decks, on_event=say, auto_arm=cfg.auto_arm, state_path=state_path,
                             arena_m=cfg.arena_m, room_m=cfg.room_m)  # fmt: skip
     if threading.current_thread() is threading.main_thread():
-        for sig in STOP_SIGNALS:
+        for sig in INTERRUPT_SIGNALS:  # Ctrl-C, SIGTERM and a hang-up stop it cleanly, exit 0
             signal.signal(sig, lambda *_: stop.set())
     feeder = None
     with emu:

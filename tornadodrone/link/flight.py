@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tornadodrone.env.estimation import PadVelocityEstimator
-from tornadodrone.errors import BadInputError, ExitCode, TornadoError
+from tornadodrone.errors import INTERRUPT_SIGNALS, BadInputError, ExitCode, TornadoError
 from tornadodrone.link import supervisor as sv
 from tornadodrone.link.clock import Clock, MonotonicClock
 from tornadodrone.link.crazyflie_link import CrazyflieLink, Link, check_uri
@@ -322,8 +322,7 @@ class Flight:
         return self.log.end("timeout", reason, code)
 
 
-LANDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGTSTP")
-                        if hasattr(signal, name))  # fmt: skip
+LANDING_SIGNALS = (*INTERRUPT_SIGNALS, *((signal.SIGTSTP,) if hasattr(signal, "SIGTSTP") else ()))
 
 
 @contextlib.contextmanager

@@ -10,7 +10,6 @@ reads (and requires) what the actor was trained with.
 
 from __future__ import annotations
 
-import contextlib
 import errno
 import os
 import re
@@ -22,7 +21,7 @@ import numpy as np
 from safetensors.numpy import load, save_file
 
 from tornadodrone import jsonfile
-from tornadodrone.errors import BadInputError, why_not_a_file
+from tornadodrone.errors import BadInputError, why_not_a_file, written_whole
 from tornadodrone.profiles import MAX_RATE_HZ, ProfileError, parse_profile_text
 
 FORMAT = "tornadodrone-actor/1"
@@ -34,24 +33,22 @@ class PolicyError(BadInputError):
 
 
 def write_safetensors(save: Callable[..., None], tensors: dict, path: Path, **kwargs: Any) -> None:
-    """``save(tensors, path, **kwargs)`` (safetensors' numpy or torch ``save_file``) atomically: into a
-    temporary file renamed over ``path``, so that a full disk never leaves a cut file where a good one was.
+    """``save(tensors, path, **kwargs)`` (safetensors' numpy or torch ``save_file``) through
+    :func:`~tornadodrone.errors.written_whole`, so that a full disk never leaves a cut file where a good one was.
 
     Raises:
         OSError: naming ``path`` (safetensors raises its own error, naming no file, for a failed write).
     """
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        save(tensors, str(tmp), **kwargs)
-        os.replace(tmp, path)
-    except Exception as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError) or type(exc).__name__ == "SafetensorError":
+    with written_whole(path) as tmp:
+        try:
+            save(tensors, str(tmp), **kwargs)
+        except Exception as exc:
+            if type(exc).__name__ != "SafetensorError":
+                raise
             found = re.search(r"os error (\d+)", str(exc))
             code = int(found.group(1)) if found else errno.EIO
-            raise OSError(code, os.strerror(code), str(path)) from None
-        raise
+            raise OSError(code, os.strerror(code)) from None
+
 
 class MlpActor:
     """``act(obs (n, obs_dim)) -> action (n, act_dim)`` in [-1, 1]; one observation works too."""

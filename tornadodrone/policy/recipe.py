@@ -17,8 +17,6 @@ and :func:`chosen_seed` says which to bundle.
 
 from __future__ import annotations
 
-import contextlib
-import os
 import platform
 import shutil
 import textwrap
@@ -29,6 +27,7 @@ import pandas as pd
 import yaml
 
 from tornadodrone import jsonfile
+from tornadodrone.errors import written_whole
 from tornadodrone.evaluation.suite import run_suite
 from tornadodrone.policy.agent import Agent
 from tornadodrone.profiles import TABLE_SCENARIOS, load_profile, resolve_scenarios
@@ -83,21 +82,6 @@ def results_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _copy_atomically(src: Path, dest: Path) -> None:
-    """Copy ``src`` over ``dest`` through a temporary file: a full disk leaves ``dest`` as it was, and the
-    error names ``dest``, the file that could not be written."""
-    tmp = dest.with_name(f".{dest.name}.tmp")
-    try:
-        shutil.copyfile(src, tmp)
-        os.replace(tmp, dest)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        if exc.filename == str(src):
-            raise
-        raise OSError(exc.errno, exc.strerror, str(dest)) from None
-
-
 def finish_run(
     run_dir: Path,
     episodes: int | None = None,
@@ -112,7 +96,8 @@ def finish_run(
     run_dir = Path(run_dir)
     if episodes is None:
         episodes = load_profile(run_dir / "profile.yaml").train.final_eval_episodes
-    _copy_atomically(run_dir / "final.safetensors", run_dir / "agent.safetensors")
+    with written_whole(run_dir / "agent.safetensors") as tmp:  # a full disk leaves the earlier agent as it was
+        shutil.copyfile(run_dir / "final.safetensors", tmp)
     evaluation = run_dir / "evaluation"
     if evaluation.exists():  # a resumed run's earlier evaluation is of an earlier actor
         shutil.rmtree(evaluation)

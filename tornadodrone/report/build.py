@@ -112,16 +112,13 @@ def _animations(evals: list[EvalRun], out_dir: Path, step: Callable[[str], None]
                 k = None if twin is None else _same_episode(twin, seed)
                 if k is not None:
                     panels.append((other.label, twin, k))
-            panels = [p for p in panels if replay.has_traced_steps(p[1], p[2])]
-            if not panels:  # a flight that ended before the agent flew (no Crazyflie, a lost link): nothing to draw
+            path = out_dir / "animations" / f"{name.lower()}.gif"
+            drawn = replay.replay_side_by_side(panels, path, max_frames=REPORT_GIF_FRAMES, play_fps=REPORT_GIF_FPS,
+                                               size_px=REPORT_GIF_PX)  # fmt: skip
+            if drawn:
+                md.append(f"![{name} episode seed {seed} ({', '.join(drawn)})](animations/{path.name})")
+            else:  # a flight that ended before the agent flew (no Crazyflie, a lost link): nothing to draw
                 md.append(f"{name}: no animation, its episode has no traced steps")
-                step(f"animation {name}")
-                continue
-            path = replay.replay_side_by_side(panels, out_dir / "animations" / f"{name.lower()}.gif",
-                                              max_frames=REPORT_GIF_FRAMES, play_fps=REPORT_GIF_FPS,
-                                              size_px=REPORT_GIF_PX)  # fmt: skip
-            who = ", ".join(label for label, _, _ in panels)
-            md.append(f"![{name} episode seed {seed} ({who})](animations/{path.name})")
             step(f"animation {name}")
     return [*md, ""]
 

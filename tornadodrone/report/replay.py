@@ -7,11 +7,9 @@ MP4 needs an ffmpeg binary: ``pip install imageio-ffmpeg`` (the ``video`` extra)
 
 from __future__ import annotations
 
-import contextlib
 import errno
 import logging
 import math
-import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,7 +17,7 @@ import numpy as np
 
 from tornadodrone.env import wind
 from tornadodrone.env.render import SceneFrame, SceneRenderer, scene_limits
-from tornadodrone.errors import refuse_special_file, writing
+from tornadodrone.errors import refuse_special_file, writing, written_whole
 from tornadodrone.profiles import load_profile
 from tornadodrone.report.runs import EvalRun, ReportError, ScenarioRun, load_run
 
@@ -32,12 +30,6 @@ def find_scenario(run: EvalRun, scenario: str) -> ScenarioRun:
         if name.lower() == scenario.lower():
             return sc
     raise ReportError(f"{run.folder}: no scenario {scenario!r} (has {', '.join(run.scenarios)})")
-
-
-def has_traced_steps(sc: ScenarioRun, episode: int) -> bool:
-    """Whether ``episode`` has a traced step to draw (a flight that ended before the agent flew has none)."""
-    active = sc.traces()["active"]
-    return 0 <= episode < active.shape[1] and bool(active[:, episode].any())
 
 
 def episode_frames(sc: ScenarioRun, episode: int, fps: float, max_frames: int | None = None) -> list[SceneFrame]:
@@ -131,8 +123,7 @@ def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
     Raises:
         OSError: naming ``out``, when it cannot be written whole.
     """
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    try:
+    with written_whole(out) as tmp:
         if out.suffix.lower() == ".gif":
             from PIL import Image  # Pillow, which matplotlib brings: no imageio needed for a GIF
 
@@ -154,16 +145,7 @@ def _write_images(images: list[np.ndarray], out: Path, fps: float) -> Path:
             except (RuntimeError, OSError):
                 frames = 0
             if frames != len(images):
-                raise OSError(errno.EIO, f"ffmpeg wrote {frames} of {len(images)} frames (a full disk?)", str(out))
-        os.replace(tmp, out)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        raise
+                raise OSError(errno.EIO, f"ffmpeg wrote {frames} of {len(images)} frames (a full disk?)")
     log.info("wrote %s: %d frames", out, len(images))
     return out
 
@@ -194,17 +176,22 @@ def episode_title(sc: ScenarioRun, episode: int, run_label: str = "") -> str:
 
 def replay_side_by_side(panels: list[tuple[str, ScenarioRun, int]], out: Path, fps: float = 10.0,
                         max_frames: int | None = None, play_fps: float | None = None,
-                        size_px: tuple[int, int] = (360, 360)) -> Path:  # fmt: skip
-    """One animation of several runs' episodes, side by side on the same axes limits and clock.
+                        size_px: tuple[int, int] = (360, 360)) -> list[str]:  # fmt: skip
+    """One animation of several runs' episodes, side by side on the same axes limits and clock, into ``out``.
 
     ``panels``: (run label, scenario run, episode index) per panel, left to right. Each panel is
-    ``size_px``; an episode that ends sooner holds its last frame while the others go on.
+    ``size_px``; an episode that ends sooner holds its last frame while the others go on. A panel whose
+    episode has no traced step (a flight that ended before the agent flew) is left out.
+
+    Returns:
+        The labels of the panels drawn; empty, and nothing written, when no episode has a traced step.
     """
     _check_suffix(Path(out))
+    kept = [(panel, frames) for panel in panels if (frames := episode_frames(panel[1], panel[2], fps, max_frames))]
+    if not kept:
+        return []
     _check_writable(Path(out))
-    sets = [episode_frames(sc, ep, fps, max_frames) for _, sc, ep in panels]
-    if not all(sets):
-        raise ReportError(f"{out}: an episode has no traced steps")
+    panels, sets = [p for p, _ in kept], [f for _, f in kept]
     points = np.concatenate([np.concatenate([f[-1].trail, np.array([x.pad_pos for x in f])]) for f in sets])
     limits = scene_limits(points)
     drawn = [_draw(f, limits, episode_title(sc, ep, label), size_px)
@@ -214,7 +201,8 @@ def replay_side_by_side(panels: list[tuple[str, ScenarioRun, int]], out: Path, f
     if play_fps is None:
         gaps = np.diff([f.t_s for f in max(sets, key=len)])
         play_fps = 1.0 / float(np.median(gaps)) if len(gaps) and np.median(gaps) > 0 else fps
-    return _write_images(images, Path(out), play_fps)
+    _write_images(images, Path(out), play_fps)
+    return [label for label, _, _ in panels]
 
 
 def replay(run_dir: Path, scenario: str, episode: int, out: Path | None = None, fps: float = 10.0,
